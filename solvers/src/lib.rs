@@ -1,0 +1,29 @@
+//! # mrrcal-solvers
+//!
+//! Generic least-squares and scalar-cost problems, and interchangeable back ends that
+//! solve them. This crate knows nothing of robots: a problem is a residual vector
+//! r(x) with, as capabilities, its Jacobian, a merit function, residual blocks and a
+//! linearised model (see [`problem`], [`linear::LinearModelSource`]).
+//!
+//! Every back end is a folder with a [`backend::Backend`] implementation, evaluates
+//! the problem only through the counting [`evaluation::Evaluator`], and returns a
+//! [`record::SolverOutcome`] that [`backend::run_backend`] turns into the common
+//! [`record::RunRecord`]. Set-up errors are [`error::SolverError`]; numerical
+//! outcomes are a [`record::TerminationStatus`].
+#![warn(missing_docs)]
+
+pub mod backend;
+pub mod bounds;
+pub mod error;
+pub mod evaluation;
+pub mod options;
+pub mod problem;
+pub mod record;
+pub mod registry;
+
+pub mod ga;
+pub mod ga_lm;
+pub mod linear;
+pub mod lm;
+pub mod nelder_mead;
+pub mod qp;
