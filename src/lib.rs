@@ -1,1 +1,14 @@
+//! # mrrcal
+//!
+//! Kinematic calibration of modular reconfigurable robots (Lin 2008) and a bench
+//! that compares optimizers on it. This crate is the command line, the comparison
+//! runs and the reports; the generic problem and back ends are in `mrrcal-solvers`,
+//! the robot model and file formats in `mrrcal-problems`.
+#![warn(missing_docs)]
 
+pub mod calibration_run;
+pub mod cli;
+pub mod commands;
+pub mod error;
+pub mod inputs;
+pub mod output;

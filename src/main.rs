@@ -1,1 +1,5 @@
-fn main() {}
+//! The `mrrcal` binary.
+
+fn main() {
+    std::process::exit(mrrcal::cli::main());
+}

@@ -1,1 +1,21 @@
+//! # mrrcal-problems
+//!
+//! The robot side of mrrcal: the six-parameter kinematic model of modular
+//! reconfigurable robots (Lin 2008, ch. 3), the error parameters Δg (ch. 4), the
+//! measurement models, the calibration residual as a generic problem of
+//! `mrrcal-solvers`, built-in robots, simulation, and the file formats of SPEC §2–§3.
+#![warn(missing_docs)]
 
+pub mod builtin;
+pub mod joint;
+pub mod kinematics;
+pub mod params;
+pub mod reconfiguration;
+pub mod robot;
+pub mod rotation;
+pub mod calibration;
+pub mod measurement;
+pub mod accuracy;
+pub mod simulate;
+pub mod io;
+pub mod linear_model;

@@ -1,0 +1,64 @@
+//! Pose accuracy of a robot model against measurements (ISO 9283 style: errors on
+//! measured poses, as RMS and maximum), thesis Eq. 4.31a–b.
+
+use crate::kinematics::Chain;
+use crate::measurement::{Dataset, Observation};
+use crate::robot::Robot;
+use crate::rotation::rotation_angle;
+use serde::Serialize;
+
+/// RMS and maximum position and orientation error of a model on a dataset.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Accuracy {
+    /// Measurements compared.
+    pub count: usize,
+    /// RMS of the position error norms ‖p − p_m‖ (m); for three-point data over
+    /// every sphere centre, for distance data the distance errors |d − d_m|.
+    pub rms_position: f64,
+    /// Largest position error (m).
+    pub max_position: f64,
+    /// RMS of the orientation error angles ∠(R R_mᵀ) (rad), pose data only.
+    pub rms_orientation: Option<f64>,
+    /// Largest orientation error (rad), pose data only.
+    pub max_orientation: Option<f64>,
+}
+
+/// Accuracy of `robot` on `dataset`.
+pub fn accuracy(robot: &Robot, dataset: &Dataset) -> Accuracy {
+    let chain = Chain::new(robot);
+    let target = robot.target.as_ref().map(|t| t.points);
+    let mut position = Vec::new();
+    let mut orientation = Vec::new();
+    for m in &dataset.measurements {
+        let tip = chain.tip(&m.q);
+        match &m.observation {
+            Observation::Position(p) => position.push((tip.position - p).norm()),
+            Observation::Pose {
+                position: p,
+                rotation,
+            } => {
+                position.push((tip.position - p).norm());
+                orientation.push(rotation_angle(&(tip.rotation * rotation.transpose())));
+            }
+            Observation::ThreePoint(centres) => {
+                if let Some(points) = target {
+                    for (t, c) in points.iter().zip(centres) {
+                        position.push((tip.position + tip.rotation * t - c).norm());
+                    }
+                }
+            }
+            Observation::Distance { q_b, distance } => {
+                position.push(((tip.position - chain.tip(q_b).position).norm() - distance).abs());
+            }
+        }
+    }
+    let rms = |v: &[f64]| (v.iter().map(|e| e * e).sum::<f64>() / v.len().max(1) as f64).sqrt();
+    let max = |v: &[f64]| v.iter().copied().fold(0.0, f64::max);
+    Accuracy {
+        count: dataset.measurements.len(),
+        rms_position: rms(&position),
+        max_position: max(&position),
+        rms_orientation: (!orientation.is_empty()).then(|| rms(&orientation)),
+        max_orientation: (!orientation.is_empty()).then(|| max(&orientation)),
+    }
+}

@@ -1,0 +1,383 @@
+//! The calibration residual as a generic problem of `mrrcal-solvers`.
+//!
+//! Parameters x are the free error parameters Δg ([`ParameterLayout`]); x = 0 is the
+//! model being corrected. Residual rows per measurement, model minus measured:
+//!
+//! | kind | rows |
+//! |---|---|
+//! | position | w₁(p − p_m) |
+//! | pose | w₁(p − p_m), w₂·log(R R_mᵀ) (rotation vector of the orientation error) |
+//! | three-point | w₁(p + R t_k − m_k), k = 1..3 (the nine measured coordinates) |
+//! | distance | w₁(‖p(q_a) − p(q_b)‖ − d) (Eq. 7.12) |
+//!
+//! w₁, w₂ are the weights of Eq. 5.4. The analytic Jacobian generalises Eq. 4.3b to
+//! every joint type, to PRY angles that are not zero (through Φ, Eq. 4.25) and to the
+//! base group: a change of parameter j moves every point P after it by
+//! `t_j + ω_j × (P − o_j)` and turns the tip by `ω_j`, where for Δb of module i
+//! `t_j = Rᵢ e_c, ω_j = 0`, and for Δθ `t_j = 0, ω_j = Rᵢ₋₁ Φ(θ_s,i) e_c` about the
+//! joint's origin `o_j = pᵢ₋₁`. The rotation rows use the inverse left Jacobian of
+//! SO(3), so the Jacobian is exact, not a small-error approximation.
+//!
+//! The merit function is the thesis's GA fitness (Eq. 5.3–5.4): the sum over
+//! measurements of w₁‖Δp‖₂ + w₂‖R − R_m‖₂ (spectral norm), with the distance error
+//! |Δd| (distance kind) and the mean centre error (three-point kind) for Δp.
+
+use crate::kinematics::{Chain, LinkFrame, Pose};
+use crate::measurement::{Dataset, Measurement, MeasurementKind, Observation};
+use crate::params::ParameterLayout;
+use crate::robot::{Robot, Target};
+use crate::rotation::{left_jacobian_inverse, log_so3, pry_rate_matrix, rotation_difference_spectral_norm};
+use mrrcal_solvers::problem::{Blocks, Jacobian, Matrix, Merit, ParameterInfo, ProblemError, Residuals, Vector};
+use nalgebra::{Matrix3, Vector3};
+
+/// Weights of position and orientation errors (Eq. 5.4's w₁, w₂).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Weights {
+    /// w₁, per metre.
+    pub position: f64,
+    /// w₂, per radian.
+    pub orientation: f64,
+}
+
+impl Default for Weights {
+    /// w₁ = w₂ = 1, as in the thesis's GA panel (Fig. 6.8).
+    fn default() -> Self {
+        Weights {
+            position: 1.0,
+            orientation: 1.0,
+        }
+    }
+}
+
+/// The effect of one parameter on the chain: a point P after it moves by
+/// `translation + rotation × (P − pivot)`, and the tip turns by `rotation`.
+#[derive(Debug, Clone, Copy)]
+struct Sensitivity {
+    column: usize,
+    translation: Vector3<f64>,
+    rotation: Vector3<f64>,
+    pivot: Vector3<f64>,
+}
+
+impl Sensitivity {
+    fn point(&self, p: &Vector3<f64>) -> Vector3<f64> {
+        self.translation + self.rotation.cross(&(p - self.pivot))
+    }
+}
+
+/// The calibration problem: a robot model to correct, which parameters are free,
+/// and the measurements.
+#[derive(Debug, Clone)]
+pub struct CalibrationProblem {
+    robot: Robot,
+    layout: ParameterLayout,
+    dataset: Dataset,
+    weights: Weights,
+    rows_per_measurement: usize,
+}
+
+impl CalibrationProblem {
+    /// The problem of correcting `robot` with the free parameters of `layout` from
+    /// `dataset`. Fails when the data do not fit the robot (joint counts, a
+    /// three-point set without `[target]`, no data).
+    pub fn new(robot: Robot, layout: ParameterLayout, dataset: Dataset, weights: Weights) -> Result<Self, String> {
+        if layout.modules() != robot.modules.len() {
+            return Err(format!(
+                "parameter layout is for {} modules, the robot has {}",
+                layout.modules(),
+                robot.modules.len()
+            ));
+        }
+        if dataset.measurements.is_empty() {
+            return Err(format!("{}: no measurements", dataset.name));
+        }
+        let k = robot.num_joint_variables();
+        for m in &dataset.measurements {
+            let second = match &m.observation {
+                Observation::Distance { q_b, .. } => q_b.len(),
+                _ => k,
+            };
+            if m.q.len() != k || second != k {
+                return Err(format!(
+                    "{}: line {}: {} joint values, the robot has {k}",
+                    dataset.name,
+                    m.line,
+                    m.q.len()
+                ));
+            }
+        }
+        if dataset.kind == MeasurementKind::ThreePoint && robot.target.is_none() {
+            return Err(format!(
+                "{}: three-point measurements need a [target] in the robot file",
+                dataset.name
+            ));
+        }
+        if !(weights.position.is_finite() && weights.orientation.is_finite())
+            || weights.position < 0.0
+            || weights.orientation < 0.0
+        {
+            return Err("weights must be finite and non-negative".into());
+        }
+        let rows_per_measurement = match dataset.kind {
+            MeasurementKind::Position => 3,
+            MeasurementKind::Pose => 6,
+            MeasurementKind::ThreePoint => 9,
+            MeasurementKind::Distance => 1,
+        };
+        Ok(CalibrationProblem {
+            robot,
+            layout,
+            dataset,
+            weights,
+            rows_per_measurement,
+        })
+    }
+
+    /// The model being corrected (x = 0).
+    pub fn robot(&self) -> &Robot {
+        &self.robot
+    }
+
+    /// The free parameters.
+    pub fn layout(&self) -> &ParameterLayout {
+        &self.layout
+    }
+
+    /// The measurements.
+    pub fn dataset(&self) -> &Dataset {
+        &self.dataset
+    }
+
+    /// The weights.
+    pub fn weights(&self) -> Weights {
+        self.weights
+    }
+
+    /// Residual rows per measurement.
+    pub fn rows_per_measurement(&self) -> usize {
+        self.rows_per_measurement
+    }
+
+    /// The robot corrected by x (Eq. 4.28–4.29).
+    pub fn corrected_robot(&self, x: &Vector) -> Robot {
+        self.layout.errors(x).apply(&self.robot)
+    }
+
+    fn check(&self, x: &Vector) -> Result<(), ProblemError> {
+        if x.len() != self.layout.len() {
+            return Err(ProblemError::Dimension {
+                expected: self.layout.len(),
+                got: x.len(),
+            });
+        }
+        Ok(())
+    }
+
+    fn chain(&self, x: &Vector) -> Chain {
+        Chain::new(&self.corrected_robot(x))
+    }
+
+    fn target(&self) -> [Vector3<f64>; 3] {
+        self.robot
+            .target
+            .as_ref()
+            .map(|t: &Target| t.points)
+            .unwrap_or([Vector3::zeros(); 3])
+    }
+
+    /// Residual rows of one measurement, written into `out`.
+    fn measurement_residual(&self, chain: &Chain, m: &Measurement, out: &mut [f64]) {
+        let w1 = self.weights.position;
+        let w2 = self.weights.orientation;
+        let tip = chain.tip(&m.q);
+        match &m.observation {
+            Observation::Position(p) => write3(out, 0, &((tip.position - p) * w1)),
+            Observation::Pose { position, rotation } => {
+                write3(out, 0, &((tip.position - position) * w1));
+                write3(out, 3, &(log_so3(&(tip.rotation * rotation.transpose())) * w2));
+            }
+            Observation::ThreePoint(points) => {
+                for (k, t) in self.target().iter().enumerate() {
+                    write3(out, 3 * k, &((tip.position + tip.rotation * t - points[k]) * w1));
+                }
+            }
+            Observation::Distance { q_b, distance } => {
+                let b = chain.tip(q_b);
+                out[0] = w1 * ((tip.position - b.position).norm() - distance);
+            }
+        }
+    }
+
+    /// The sensitivities of all free parameters at joint values q.
+    fn sensitivities(&self, chain: &Chain, q: &[f64], frames: &mut Vec<LinkFrame>, out: &mut Vec<Sensitivity>) -> Pose {
+        let tip = chain.tip_with_frames(q, frames);
+        out.clear();
+        for k in 0..self.layout.len() {
+            let (module, c) = self.layout.slot(k);
+            let mut s = Sensitivity {
+                column: k,
+                translation: Vector3::zeros(),
+                rotation: Vector3::zeros(),
+                pivot: Vector3::zeros(),
+            };
+            match module {
+                None => {
+                    if c < 3 {
+                        s.translation[c] = 1.0;
+                    } else {
+                        s.rotation = pry_rate_matrix(&chain.base_pry).column(c - 3).into();
+                        s.pivot = chain.base_position;
+                    }
+                }
+                Some(m) => {
+                    let link = chain.links.iter().position(|l| l.module == m).expect("every module is a link");
+                    let frame = &frames[link];
+                    if c < 3 {
+                        s.translation = frame.rotation.column(c).into();
+                    } else {
+                        s.rotation = frame.parent_rotation * pry_rate_matrix(&chain.links[link].pry).column(c - 3);
+                        s.pivot = frame.origin;
+                    }
+                }
+            }
+            out.push(s);
+        }
+        tip
+    }
+
+}
+
+fn write3(out: &mut [f64], at: usize, v: &Vector3<f64>) {
+    out[at] = v.x;
+    out[at + 1] = v.y;
+    out[at + 2] = v.z;
+}
+
+impl Residuals for CalibrationProblem {
+    fn num_params(&self) -> usize {
+        self.layout.len()
+    }
+
+    fn num_residuals(&self) -> usize {
+        self.rows_per_measurement * self.dataset.measurements.len()
+    }
+
+    fn residuals(&self, x: &Vector) -> Result<Vector, ProblemError> {
+        self.check(x)?;
+        let chain = self.chain(x);
+        let rows = self.rows_per_measurement;
+        let mut r = Vector::zeros(self.num_residuals());
+        for (i, m) in self.dataset.measurements.iter().enumerate() {
+            self.measurement_residual(&chain, m, &mut r.as_mut_slice()[i * rows..(i + 1) * rows]);
+        }
+        Ok(r)
+    }
+
+    fn parameters(&self) -> Vec<ParameterInfo> {
+        self.layout.parameters()
+    }
+}
+
+impl Jacobian for CalibrationProblem {
+    fn jacobian(&self, x: &Vector) -> Result<Matrix, ProblemError> {
+        self.check(x)?;
+        let chain = self.chain(x);
+        let w1 = self.weights.position;
+        let w2 = self.weights.orientation;
+        let rows = self.rows_per_measurement;
+        let mut jac = Matrix::zeros(self.num_residuals(), self.layout.len());
+        let mut frames = Vec::with_capacity(chain.links.len());
+        let mut sens = Vec::with_capacity(self.layout.len());
+        let mut sens_b = Vec::with_capacity(self.layout.len());
+        let target = self.target();
+        for (i, m) in self.dataset.measurements.iter().enumerate() {
+            let row = i * rows;
+            let tip = self.sensitivities(&chain, &m.q, &mut frames, &mut sens);
+            match &m.observation {
+                Observation::Position(_) => {
+                    for s in &sens {
+                        set3(&mut jac, row, s.column, &(s.point(&tip.position) * w1));
+                    }
+                }
+                Observation::Pose { rotation, .. } => {
+                    let jinv: Matrix3<f64> = left_jacobian_inverse(&log_so3(&(tip.rotation * rotation.transpose())));
+                    for s in &sens {
+                        set3(&mut jac, row, s.column, &(s.point(&tip.position) * w1));
+                        set3(&mut jac, row + 3, s.column, &(jinv * s.rotation * w2));
+                    }
+                }
+                Observation::ThreePoint(_) => {
+                    for (k, t) in target.iter().enumerate() {
+                        let p = tip.position + tip.rotation * t;
+                        for s in &sens {
+                            set3(&mut jac, row + 3 * k, s.column, &(s.point(&p) * w1));
+                        }
+                    }
+                }
+                Observation::Distance { q_b, .. } => {
+                    let tip_b = self.sensitivities(&chain, q_b, &mut frames, &mut sens_b);
+                    let d = tip.position - tip_b.position;
+                    let n = d.norm();
+                    let u = if n > 0.0 { d / n } else { Vector3::zeros() };
+                    for (a, b) in sens.iter().zip(&sens_b) {
+                        jac[(row, a.column)] = w1 * u.dot(&(a.point(&tip.position) - b.point(&tip_b.position)));
+                    }
+                }
+            }
+        }
+        Ok(jac)
+    }
+}
+
+impl Merit for CalibrationProblem {
+    /// The thesis's fitness, Eq. 5.3–5.4.
+    fn merit(&self, x: &Vector) -> Result<f64, ProblemError> {
+        self.check(x)?;
+        let chain = self.chain(x);
+        let w1 = self.weights.position;
+        let w2 = self.weights.orientation;
+        let target = self.target();
+        let mut total = 0.0;
+        for m in &self.dataset.measurements {
+            let tip = chain.tip(&m.q);
+            total += match &m.observation {
+                Observation::Position(p) => w1 * (tip.position - p).norm(),
+                Observation::Pose { position, rotation } => {
+                    w1 * (tip.position - position).norm()
+                        + w2 * rotation_difference_spectral_norm(&tip.rotation, rotation)
+                }
+                Observation::ThreePoint(points) => {
+                    w1 * target
+                        .iter()
+                        .zip(points)
+                        .map(|(t, p)| (tip.position + tip.rotation * t - p).norm())
+                        .sum::<f64>()
+                        / 3.0
+                }
+                Observation::Distance { q_b, distance } => {
+                    w1 * ((tip.position - chain.tip(q_b).position).norm() - distance).abs()
+                }
+            };
+        }
+        Ok(total)
+    }
+}
+
+impl Blocks for CalibrationProblem {
+    /// One block per measurement.
+    fn num_blocks(&self) -> usize {
+        self.dataset.measurements.len()
+    }
+
+    fn restrict(&self, blocks: &[usize]) -> Self {
+        let mut out = self.clone();
+        out.dataset.measurements = blocks.iter().map(|&i| self.dataset.measurements[i].clone()).collect();
+        out
+    }
+}
+
+fn set3(jac: &mut Matrix, row: usize, column: usize, v: &Vector3<f64>) {
+    jac[(row, column)] = v.x;
+    jac[(row + 1, column)] = v.y;
+    jac[(row + 2, column)] = v.z;
+}

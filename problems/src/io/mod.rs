@@ -1,0 +1,62 @@
+//! File formats (SPEC §2–§3): robot TOML and measurement CSV. Every error names the
+//! file, the line and the field.
+
+pub mod measurements_csv;
+pub mod robot_toml;
+
+use std::fmt;
+
+/// Bad input: where it is and what is wrong.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct InputError {
+    /// File (or built-in name) the input came from.
+    pub file: String,
+    /// 1-based line, when known.
+    pub line: Option<usize>,
+    /// Column or field, when known.
+    pub field: Option<String>,
+    /// What is wrong.
+    pub message: String,
+}
+
+impl InputError {
+    /// An error in `file` with no line or field.
+    pub fn file(file: &str, message: impl Into<String>) -> Self {
+        InputError {
+            file: file.to_string(),
+            line: None,
+            field: None,
+            message: message.into(),
+        }
+    }
+
+    /// An error at `line` (and `field`) of `file`.
+    pub fn at(file: &str, line: usize, field: Option<&str>, message: impl Into<String>) -> Self {
+        InputError {
+            file: file.to_string(),
+            line: Some(line),
+            field: field.map(str::to_string),
+            message: message.into(),
+        }
+    }
+}
+
+impl fmt::Display for InputError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{}", self.file)?;
+        if let Some(line) = self.line {
+            write!(f, ": line {line}")?;
+        }
+        if let Some(field) = &self.field {
+            write!(f, ": field '{field}'")?;
+        }
+        write!(f, ": {}", self.message)
+    }
+}
+
+impl std::error::Error for InputError {}
+
+/// A number as written in the files: shortest text that reads back to the same f64.
+pub fn format_number(v: f64) -> String {
+    format!("{v}")
+}

@@ -1,0 +1,126 @@
+//! The robot model: a base and a serial chain of modules in the six-parameter
+//! representation of thesis ch. 3 (SPEC §1). Internally angles are radians.
+
+use crate::joint::{JointType, VariableKind};
+use crate::reconfiguration::PathMatrix;
+use nalgebra::Vector3;
+use std::collections::BTreeMap;
+
+/// Where the chain starts: `p₀` and `R₀ = R_pry(orientation)`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Base {
+    /// Base position (m).
+    pub position: Vector3<f64>,
+    /// Base PRY orientation (rad).
+    pub orientation: Vector3<f64>,
+}
+
+/// One module: joint, static body vector `b_s` and static PRY orientation `θ_s`
+/// (Eq. 3.45–3.48).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Module {
+    /// Joint type.
+    pub joint: JointType,
+    /// Static body vector b_s in the module's frame after the joint (m).
+    pub body: Vector3<f64>,
+    /// Static orientation θ_s, R_s = R_pry(θ_s) (rad).
+    pub pry: Vector3<f64>,
+    /// One [min, max] per joint variable (rad or m).
+    pub limits: Vec<[f64; 2]>,
+}
+
+impl Module {
+    /// Default limits of a variable when the robot file gives none: ±180° for angles,
+    /// [0, 0.3] m for slides.
+    pub fn default_limits(joint: JointType) -> Vec<[f64; 2]> {
+        joint
+            .variables()
+            .iter()
+            .map(|kind| match kind {
+                VariableKind::Angle => [-std::f64::consts::PI, std::f64::consts::PI],
+                VariableKind::Length => [0.0, 0.3],
+            })
+            .collect()
+    }
+}
+
+/// A three-point target (Fig. 3.6): sphere centres in the tip frame (m).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Target {
+    /// The three centres.
+    pub points: [Vector3<f64>; 3],
+}
+
+/// What a calibration did, stored with a calibrated robot (SPEC §2).
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct CalibrationInfo {
+    /// Back end used.
+    pub solver: String,
+    /// Identified Δg by parameter name (m, rad).
+    pub identified: BTreeMap<String, f64>,
+    /// Residual statistics (e.g. `rms_position_before`).
+    pub statistics: BTreeMap<String, f64>,
+    /// Date (UTC, ISO 8601).
+    pub date: String,
+    /// Dataset name (file).
+    pub dataset: String,
+    /// mrrcal version.
+    pub version: String,
+}
+
+/// A modular robot.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Robot {
+    /// Name.
+    pub name: String,
+    /// Base.
+    pub base: Base,
+    /// Modules in listed (body) order; joint i is module i's.
+    pub modules: Vec<Module>,
+    /// Optional three-point target.
+    pub target: Option<Target>,
+    /// Optional path matrix: the chain order when it differs from the listed order.
+    pub reconfiguration: Option<PathMatrix>,
+    /// Present on calibrated robots.
+    pub calibration: Option<CalibrationInfo>,
+}
+
+impl Robot {
+    /// Total joint variables K (the q1..qK columns).
+    pub fn num_joint_variables(&self) -> usize {
+        self.modules.iter().map(|m| m.joint.variables().len()).sum()
+    }
+
+    /// Offset of module i's first joint variable in q (listed order).
+    pub fn joint_offsets(&self) -> Vec<usize> {
+        let mut offsets = Vec::with_capacity(self.modules.len());
+        let mut next = 0;
+        for m in &self.modules {
+            offsets.push(next);
+            next += m.joint.variables().len();
+        }
+        offsets
+    }
+
+    /// Kind of every joint variable, in q order.
+    pub fn variable_kinds(&self) -> Vec<VariableKind> {
+        self.modules
+            .iter()
+            .flat_map(|m| m.joint.variables().iter().copied())
+            .collect()
+    }
+
+    /// Limits of every joint variable, in q order.
+    pub fn variable_limits(&self) -> Vec<[f64; 2]> {
+        self.modules.iter().flat_map(|m| m.limits.iter().copied()).collect()
+    }
+
+    /// Module indices (0-based, listed order) in chain order from the base: the
+    /// path matrix's order (Eq. 7.5) when there is one, the listed order otherwise.
+    pub fn chain_order(&self) -> Vec<usize> {
+        match &self.reconfiguration {
+            Some(path) => path.chain_order().to_vec(),
+            None => (0..self.modules.len()).collect(),
+        }
+    }
+}

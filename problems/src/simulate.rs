@@ -1,0 +1,171 @@
+//! Simulated calibration data, as in thesis §6 (Table 6.3): true errors drawn from
+//! N(0, σ²) (σ = 0.003 m or rad in the thesis), joint values drawn uniformly within
+//! the joint limits, measurements of the true robot with Gaussian noise on the
+//! measured quantities themselves.
+//!
+//! The draws are made from one `ChaCha8Rng::seed_from_u64(seed)` in a fixed order —
+//! errors, then identification poses, then validation poses — so that a seed gives
+//! the same dataset on every machine.
+
+use crate::kinematics::Chain;
+use crate::measurement::{Dataset, Measurement, MeasurementKind, Observation};
+use crate::params::ModelErrors;
+use crate::robot::Robot;
+use crate::rotation::exp_so3;
+use nalgebra::Vector3;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, Normal};
+
+/// Measurement noise, standard deviations.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Noise {
+    /// On every measured coordinate (positions, sphere centres, distances), m.
+    pub position: f64,
+    /// On the measured rotation, as a random rotation vector of this σ per axis, rad.
+    pub rotation: f64,
+}
+
+/// What to simulate.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SimulationSpec {
+    /// Measurement kind.
+    pub kind: MeasurementKind,
+    /// Identification poses (rows of data.csv).
+    pub poses: usize,
+    /// Validation poses (rows of validation.csv), drawn after the identification poses.
+    pub validation_poses: usize,
+    /// σ of the injected errors (m for Δx, Δy, Δz; rad for Δp, Δr, Δs).
+    pub error_sigma: f64,
+    /// Whether the base gets errors too.
+    pub base_errors: bool,
+    /// Measurement noise.
+    pub noise: Noise,
+    /// Random seed.
+    pub seed: u64,
+}
+
+/// A simulated calibration case.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Simulation {
+    /// The injected errors.
+    pub errors: ModelErrors,
+    /// The true robot: the nominal robot with the errors applied.
+    pub truth: Robot,
+    /// Identification measurements.
+    pub data: Dataset,
+    /// Validation measurements (poses not used for identification).
+    pub validation: Dataset,
+}
+
+/// Gaussian with standard deviation σ ≥ 0 (σ = 0 gives 0).
+fn gaussian(rng: &mut ChaCha8Rng, sigma: f64) -> f64 {
+    if sigma > 0.0 {
+        Normal::new(0.0, sigma).map(|n| n.sample(rng)).unwrap_or(0.0)
+    } else {
+        0.0
+    }
+}
+
+fn gaussian3(rng: &mut ChaCha8Rng, sigma: f64) -> Vector3<f64> {
+    Vector3::new(gaussian(rng, sigma), gaussian(rng, sigma), gaussian(rng, sigma))
+}
+
+/// Errors N(0, σ²) for every module parameter (and the base when `base_errors`).
+pub fn random_errors(robot: &Robot, sigma: f64, base_errors: bool, rng: &mut ChaCha8Rng) -> ModelErrors {
+    let mut errors = ModelErrors::zero(robot.modules.len());
+    if base_errors {
+        for e in errors.base.iter_mut() {
+            *e = gaussian(rng, sigma);
+        }
+    }
+    for module in errors.modules.iter_mut() {
+        for e in module.iter_mut() {
+            *e = gaussian(rng, sigma);
+        }
+    }
+    errors
+}
+
+/// Joint values drawn uniformly within each variable's limits.
+pub fn random_joint_values(robot: &Robot, rng: &mut ChaCha8Rng) -> Vec<f64> {
+    robot
+        .variable_limits()
+        .iter()
+        .map(|[lo, hi]| if hi > lo { rng.random_range(*lo..*hi) } else { *lo })
+        .collect()
+}
+
+/// One measurement of the true chain at q (and, for distances, at a second draw).
+pub fn measure(
+    truth: &Robot,
+    chain: &Chain,
+    kind: MeasurementKind,
+    noise: Noise,
+    rng: &mut ChaCha8Rng,
+) -> Measurement {
+    let q = random_joint_values(truth, rng);
+    let tip = chain.tip(&q);
+    let observation = match kind {
+        MeasurementKind::Position => Observation::Position(tip.position + gaussian3(rng, noise.position)),
+        MeasurementKind::Pose => Observation::Pose {
+            position: tip.position + gaussian3(rng, noise.position),
+            rotation: exp_so3(&gaussian3(rng, noise.rotation)) * tip.rotation,
+        },
+        MeasurementKind::ThreePoint => {
+            let target = truth.target.as_ref().map(|t| t.points).unwrap_or([Vector3::zeros(); 3]);
+            let mut centres = [Vector3::zeros(); 3];
+            for (c, t) in centres.iter_mut().zip(target.iter()) {
+                *c = tip.position + tip.rotation * t + gaussian3(rng, noise.position);
+            }
+            Observation::ThreePoint(centres)
+        }
+        MeasurementKind::Distance => {
+            let q_b = random_joint_values(truth, rng);
+            let distance = (tip.position - chain.tip(&q_b).position).norm() + gaussian(rng, noise.position);
+            Observation::Distance { q_b, distance }
+        }
+    };
+    Measurement {
+        line: 0,
+        q,
+        observation,
+    }
+}
+
+/// Simulate a calibration case for `nominal`. With `errors = None` they are drawn
+/// from N(0, σ²); given errors (e.g. Table 6.3) are used as they are.
+pub fn simulate(nominal: &Robot, errors: Option<ModelErrors>, spec: &SimulationSpec) -> Result<Simulation, String> {
+    if spec.kind == MeasurementKind::ThreePoint && nominal.target.is_none() {
+        return Err("three-point measurements need a [target] in the robot file".into());
+    }
+    if let Some(e) = &errors {
+        if e.modules.len() != nominal.modules.len() {
+            return Err(format!(
+                "the error set is for {} modules, the robot has {}",
+                e.modules.len(),
+                nominal.modules.len()
+            ));
+        }
+    }
+    let mut rng = ChaCha8Rng::seed_from_u64(spec.seed);
+    let errors = match errors {
+        Some(e) => e,
+        None => random_errors(nominal, spec.error_sigma, spec.base_errors, &mut rng),
+    };
+    let truth = errors.apply(nominal);
+    let chain = Chain::new(&truth);
+    let draw = |count: usize, name: &str, rng: &mut ChaCha8Rng| Dataset {
+        kind: spec.kind,
+        name: name.to_string(),
+        measurements: (0..count).map(|_| measure(&truth, &chain, spec.kind, spec.noise, rng)).collect(),
+    };
+    let data = draw(spec.poses, "data.csv", &mut rng);
+    let validation = draw(spec.validation_poses, "validation.csv", &mut rng);
+    Ok(Simulation {
+        errors,
+        truth,
+        data,
+        validation,
+    })
+}

@@ -1,0 +1,145 @@
+//! One calibration: a solver on a calibration problem, the calibrated robot, and its
+//! accuracy before and after — shared by `calibrate` and `compare`.
+
+use mrrcal_problems::accuracy::{accuracy, Accuracy};
+use mrrcal_problems::calibration::CalibrationProblem;
+use mrrcal_problems::measurement::Dataset;
+use mrrcal_problems::robot::{CalibrationInfo, Robot};
+use mrrcal_solvers::error::SolverError;
+use mrrcal_solvers::options::OptionMap;
+use mrrcal_solvers::problem::Vector;
+use mrrcal_solvers::record::{RunRecord, TerminationStatus};
+use mrrcal_solvers::registry;
+use serde::Serialize;
+
+/// mrrcal's version, stated in every record and report.
+pub const VERSION: &str = env!("CARGO_PKG_VERSION");
+
+/// Accuracy before and after calibration on one dataset.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct BeforeAfter {
+    /// With the model before calibration.
+    pub before: Accuracy,
+    /// With the calibrated model.
+    pub after: Accuracy,
+}
+
+/// A finished calibration.
+#[derive(Debug, Clone, Serialize)]
+pub struct CalibrationRun {
+    /// The solver's run record.
+    pub record: RunRecord,
+    /// Accuracy on the identification data.
+    pub data: BeforeAfter,
+    /// Accuracy on the validation data, when given.
+    pub validation: Option<BeforeAfter>,
+    /// Whether the solver failed (diverged, numerical error, or a worse cost than at the start).
+    pub failed: bool,
+}
+
+/// Run solver `solver` on `problem` from x0 and measure the result.
+pub fn calibrate(
+    problem: &CalibrationProblem,
+    solver: &str,
+    options: &OptionMap,
+    x0: &Vector,
+    seed: u64,
+    validation: Option<&Dataset>,
+) -> Result<CalibrationRun, SolverError> {
+    let record = registry::run(solver, options, problem, x0, seed)?;
+    let x = Vector::from_column_slice(&record.parameters);
+    let before_robot = problem.corrected_robot(x0);
+    let after_robot = problem.corrected_robot(&x);
+    let measure = |d: &Dataset| BeforeAfter {
+        before: accuracy(&before_robot, d),
+        after: accuracy(&after_robot, d),
+    };
+    let failed = matches!(
+        record.termination.status,
+        TerminationStatus::Diverged | TerminationStatus::NumericalError
+    ) || !record.final_cost.is_finite()
+        || record.final_cost > record.initial_cost;
+    Ok(CalibrationRun {
+        data: measure(problem.dataset()),
+        validation: validation.map(measure),
+        record,
+        failed,
+    })
+}
+
+/// The calibrated robot of a run: corrections applied to body/pry/base, and a
+/// `[calibration]` table (SPEC §2).
+pub fn calibrated_robot(problem: &CalibrationProblem, run: &CalibrationRun, date: String) -> Robot {
+    let x = Vector::from_column_slice(&run.record.parameters);
+    let mut robot = problem.corrected_robot(&x);
+    let mut statistics = std::collections::BTreeMap::new();
+    let mut put = |name: &str, v: Option<f64>| {
+        if let Some(v) = v {
+            statistics.insert(name.to_string(), v);
+        }
+    };
+    put("data_rms_position_before", Some(run.data.before.rms_position));
+    put("data_rms_position_after", Some(run.data.after.rms_position));
+    put("data_rms_orientation_before", run.data.before.rms_orientation);
+    put("data_rms_orientation_after", run.data.after.rms_orientation);
+    if let Some(v) = &run.validation {
+        put("validation_rms_position_before", Some(v.before.rms_position));
+        put("validation_rms_position_after", Some(v.after.rms_position));
+        put("validation_rms_orientation_before", v.before.rms_orientation);
+        put("validation_rms_orientation_after", v.after.rms_orientation);
+    }
+    put("initial_cost", Some(run.record.initial_cost));
+    put("final_cost", Some(run.record.final_cost));
+    robot.calibration = Some(CalibrationInfo {
+        solver: run.record.solver.clone(),
+        identified: run
+            .record
+            .parameter_names
+            .iter()
+            .cloned()
+            .zip(run.record.parameters.iter().copied())
+            .collect(),
+        statistics,
+        date,
+        dataset: problem.dataset().name.clone(),
+        version: VERSION.to_string(),
+    });
+    robot
+}
+
+/// Today's UTC date (ISO 8601), or the date of `SOURCE_DATE_EPOCH` when set, so that
+/// outputs can be made byte-reproducible.
+pub fn today() -> String {
+    let seconds = std::env::var("SOURCE_DATE_EPOCH")
+        .ok()
+        .and_then(|s| s.parse::<i64>().ok())
+        .unwrap_or_else(|| {
+            std::time::SystemTime::now()
+                .duration_since(std::time::UNIX_EPOCH)
+                .map(|d| d.as_secs() as i64)
+                .unwrap_or(0)
+        });
+    // Howard Hinnant's civil_from_days.
+    let z = seconds.div_euclid(86_400) + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z - era * 146_097;
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let day = doy - (153 * mp + 2) / 5 + 1;
+    let month = if mp < 10 { mp + 3 } else { mp - 9 };
+    let year = yoe + era * 400 + i64::from(month <= 2);
+    format!("{year:04}-{month:02}-{day:02}")
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn date_of_known_epochs() {
+        std::env::set_var("SOURCE_DATE_EPOCH", "0");
+        assert_eq!(super::today(), "1970-01-01");
+        std::env::set_var("SOURCE_DATE_EPOCH", "1797120000");
+        assert_eq!(super::today(), "2026-12-13");
+        std::env::remove_var("SOURCE_DATE_EPOCH");
+    }
+}

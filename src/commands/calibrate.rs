@@ -1,0 +1,165 @@
+//! `mrrcal calibrate`: identify Δg from measurements, write the calibrated robot.
+
+use crate::calibration_run::{calibrate, calibrated_robot, today, BeforeAfter, CalibrationRun};
+use crate::cli::ModelArgs;
+use crate::error::CliError;
+use crate::inputs::{load_dataset, load_robot};
+use crate::output::Outputs;
+use clap::Args;
+use mrrcal_problems::calibration::{CalibrationProblem, Weights};
+use mrrcal_problems::io::robot_toml;
+use mrrcal_problems::params::ParameterLayout;
+use mrrcal_problems::robot::Robot;
+use mrrcal_solvers::options::{parse_assignments, OptionMap};
+use mrrcal_solvers::problem::Vector;
+use mrrcal_solvers::registry;
+use std::path::PathBuf;
+
+/// Arguments of `calibrate`.
+#[derive(Args, Debug)]
+pub struct CalibrateArgs {
+    /// Robot to calibrate: built-in name or TOML file.
+    #[arg(long)]
+    pub robot: String,
+    /// Identification measurements (CSV, SPEC §3).
+    #[arg(long)]
+    pub data: String,
+    /// Validation measurements (poses not used for identification), for the accuracy report.
+    #[arg(long)]
+    pub validation: Option<String>,
+    /// Solver (see `mrrcal solvers`).
+    #[arg(long, default_value = "lm")]
+    pub solver: String,
+    /// Solver option NAME=VALUE (repeatable), e.g. --opt generations=250.
+    #[arg(long = "opt", value_name = "NAME=VALUE")]
+    pub options: Vec<String>,
+    /// Random seed of stochastic solvers.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Calibrated robot TOML to write.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Also write the run record as JSON here.
+    #[arg(long)]
+    pub json: Option<PathBuf>,
+    /// The calibration model.
+    #[command(flatten)]
+    pub model: ModelArgs,
+}
+
+/// Build the calibration problem of a robot and dataset with the model options.
+pub fn build_problem(
+    robot: Robot,
+    data: mrrcal_problems::measurement::Dataset,
+    model: &ModelArgs,
+) -> Result<CalibrationProblem, CliError> {
+    for (name, w) in [("--w1", model.w1), ("--w2", model.w2)] {
+        if !w.is_finite() || w < 0.0 {
+            return Err(CliError::Usage(format!("{name}: {w} must be a finite number >= 0")));
+        }
+    }
+    let layout = ParameterLayout::new(robot.modules.len(), model.base_errors, &model.fix).map_err(CliError::Usage)?;
+    if layout.is_empty() {
+        return Err(CliError::Usage("--fix leaves no parameter to identify".into()));
+    }
+    let weights = Weights {
+        position: model.w1,
+        orientation: model.w2,
+    };
+    CalibrationProblem::new(robot, layout, data, weights).map_err(CliError::Usage)
+}
+
+/// Parse `--opt` assignments and validate them for `solver` before any work.
+pub fn solver_options(solver: &str, options: &[String]) -> Result<OptionMap, CliError> {
+    let given = parse_assignments(options).map_err(|e| CliError::Usage(format!("--opt: {e}")))?;
+    registry::validate(solver, &given)?;
+    Ok(given)
+}
+
+fn accuracy_lines(label: &str, ba: &BeforeAfter) -> String {
+    let orientation = |v: Option<f64>| v.map(|v| format!("{v:>14.3e}")).unwrap_or_else(|| format!("{:>14}", "-"));
+    format!(
+        "{label:<20}{:>14.3e}{:>14.3e}{}{}\n{:<20}{:>14.3e}{:>14.3e}{}{}\n",
+        ba.before.rms_position,
+        ba.before.max_position,
+        orientation(ba.before.rms_orientation),
+        orientation(ba.before.max_orientation),
+        "  after",
+        ba.after.rms_position,
+        ba.after.max_position,
+        orientation(ba.after.rms_orientation),
+        orientation(ba.after.max_orientation),
+    )
+}
+
+/// A human summary of a calibration run.
+pub fn summary(run: &CalibrationRun) -> String {
+    let r = &run.record;
+    let mut out = format!(
+        "solver {}: {} — {}\n  iterations {}, residual evaluations {}, Jacobian evaluations {}, cost {:.6e} -> {:.6e}, {:.3} ms\n\n",
+        r.solver,
+        r.termination.status.as_str(),
+        r.termination.message,
+        r.iterations,
+        r.residual_evaluations,
+        r.jacobian_evaluations,
+        r.initial_cost,
+        r.final_cost,
+        r.solve_seconds * 1e3
+    );
+    out.push_str(&format!(
+        "{:<20}{:>14}{:>14}{:>14}{:>14}\n",
+        "accuracy", "RMS pos (m)", "max pos (m)", "RMS rot (rad)", "max rot (rad)"
+    ));
+    out.push_str(&accuracy_lines("data  before", &run.data));
+    if let Some(v) = &run.validation {
+        out.push_str(&accuracy_lines("validation  before", v));
+    }
+    for note in &r.notes {
+        out.push_str(&format!("note: {note}\n"));
+    }
+    out
+}
+
+/// Calibrate and write the outputs.
+pub fn run(args: &CalibrateArgs) -> Result<(), CliError> {
+    let given = solver_options(&args.solver, &args.options)?;
+    let robot = load_robot(&args.robot)?;
+    let data = load_dataset(&args.data, &robot)?;
+    let validation = args.validation.as_deref().map(|v| load_dataset(v, &robot)).transpose()?;
+    if let Some(v) = &validation {
+        if v.kind != data.kind {
+            return Err(CliError::Usage(format!(
+                "--validation {} holds {} measurements, --data holds {}",
+                v.name,
+                v.kind.as_str(),
+                data.kind.as_str()
+            )));
+        }
+    }
+    let problem = build_problem(robot, data, &args.model)?;
+    let x0 = Vector::zeros(problem.layout().len());
+    let run = calibrate(&problem, &args.solver, &given, &x0, args.seed, validation.as_ref())?;
+    print!("{}", summary(&run));
+    let mut outputs = Outputs::new();
+    if let Some(json) = &args.json {
+        let text = serde_json::to_string_pretty(&run).map_err(|e| CliError::Output(e.to_string()))?;
+        outputs.add(json, text + "\n");
+    }
+    if run.failed {
+        // The run record of a failure is still worth having; the robot is not written.
+        outputs.commit()?;
+        return Err(CliError::SolverFailed(format!(
+            "solver {} failed ({}): {}; {} not written",
+            run.record.solver,
+            run.record.termination.status.as_str(),
+            run.record.termination.message,
+            args.out.display()
+        )));
+    }
+    let calibrated = calibrated_robot(&problem, &run, today());
+    outputs.add(&args.out, robot_toml::write(&calibrated));
+    outputs.commit()?;
+    println!("wrote {}", args.out.display());
+    Ok(())
+}

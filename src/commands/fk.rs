@@ -1,0 +1,50 @@
+//! `mrrcal fk --robot R --q 30,60,0.2`: tip pose as JSON.
+
+use super::parse_numbers;
+use crate::error::CliError;
+use crate::inputs::load_robot;
+use clap::Args;
+use mrrcal_problems::joint::VariableKind;
+use mrrcal_problems::kinematics::Chain;
+
+/// Arguments of `fk`.
+#[derive(Args, Debug)]
+pub struct FkArgs {
+    /// Robot: built-in name (mrr1, mrr1-reconfigured, arm6) or TOML file.
+    #[arg(long)]
+    pub robot: String,
+    /// Joint values q1..qK, comma-separated (degrees for angles, metres for slides).
+    #[arg(long, allow_hyphen_values = true)]
+    pub q: String,
+}
+
+/// Print `{"position":[..],"rotation":[[..],[..],[..]]}`.
+pub fn run(args: &FkArgs) -> Result<(), CliError> {
+    let robot = load_robot(&args.robot)?;
+    let q = parse_numbers(&args.q, "--q")?;
+    let kinds = robot.variable_kinds();
+    if q.len() != kinds.len() {
+        return Err(CliError::Usage(format!(
+            "--q: {} joint values given, robot '{}' has {} joint variables",
+            q.len(),
+            robot.name,
+            kinds.len()
+        )));
+    }
+    let q: Vec<f64> = q
+        .iter()
+        .zip(&kinds)
+        .map(|(v, k)| match k {
+            VariableKind::Angle => v.to_radians(),
+            VariableKind::Length => *v,
+        })
+        .collect();
+    let pose = Chain::new(&robot).tip(&q);
+    let clean = |v: f64| if v.abs() < 1e-15 { 0.0 } else { v };
+    let json = serde_json::json!({
+        "position": [clean(pose.position.x), clean(pose.position.y), clean(pose.position.z)],
+        "rotation": (0..3).map(|i| (0..3).map(|j| clean(pose.rotation[(i, j)])).collect::<Vec<_>>()).collect::<Vec<_>>(),
+    });
+    println!("{json}");
+    Ok(())
+}

@@ -1,0 +1,21 @@
+//! One module per command.
+
+pub mod calibrate;
+pub mod fk;
+pub mod simulate;
+pub mod solvers;
+
+use crate::error::CliError;
+
+/// Parse a comma-separated list of numbers given to option `option`.
+pub fn parse_numbers(text: &str, option: &str) -> Result<Vec<f64>, CliError> {
+    text.split(',')
+        .map(|s| {
+            let s = s.trim();
+            match s.parse::<f64>() {
+                Ok(v) if v.is_finite() => Ok(v),
+                _ => Err(CliError::Usage(format!("{option}: '{s}' is not a finite number"))),
+            }
+        })
+        .collect()
+}

@@ -1,0 +1,138 @@
+//! `mrrcal simulate`: a seeded calibration dataset (thesis §6 set-up).
+
+use crate::calibration_run::{today, VERSION};
+use crate::error::CliError;
+use crate::inputs::load_robot;
+use crate::output::{ensure_dir, Outputs};
+use clap::Args;
+use mrrcal_problems::builtin;
+use mrrcal_problems::io::{measurements_csv, robot_toml};
+use mrrcal_problems::measurement::MeasurementKind;
+use mrrcal_problems::robot::CalibrationInfo;
+use mrrcal_problems::simulate::{simulate, Noise, SimulationSpec};
+use std::path::PathBuf;
+
+/// Arguments of `simulate`.
+#[derive(Args, Debug)]
+pub struct SimulateArgs {
+    /// Nominal robot: built-in name or TOML file.
+    #[arg(long)]
+    pub robot: String,
+    /// Measurement kind: position | pose | three-point | distance.
+    #[arg(long, default_value = "pose")]
+    pub kind: String,
+    /// Identification poses (rows of data.csv).
+    #[arg(long, default_value_t = 50)]
+    pub poses: usize,
+    /// Validation poses (rows of validation.csv); default: as many as --poses.
+    #[arg(long)]
+    pub validation_poses: Option<usize>,
+    /// σ of the injected errors N(0, σ²), metres and radians (thesis: 0.003).
+    #[arg(long, default_value_t = 0.003)]
+    pub error_sigma: f64,
+    /// Use a named error set instead of random errors: table6.3 (thesis Table 6.3, MRR-1).
+    #[arg(long)]
+    pub errors: Option<String>,
+    /// Inject errors in the base pose too.
+    #[arg(long)]
+    pub base_errors: bool,
+    /// σ of the noise on measured coordinates (positions, sphere centres, distances), m.
+    #[arg(long, default_value_t = 0.0)]
+    pub noise_pos: f64,
+    /// σ of the noise on measured rotations (per axis of a random rotation vector), rad.
+    #[arg(long, default_value_t = 0.0)]
+    pub noise_rot: f64,
+    /// Random seed.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Output directory.
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+fn non_negative(value: f64, option: &str) -> Result<f64, CliError> {
+    if value.is_finite() && value >= 0.0 {
+        Ok(value)
+    } else {
+        Err(CliError::Usage(format!("{option}: {value} must be a finite number >= 0")))
+    }
+}
+
+/// Write DIR/data.csv, DIR/validation.csv and DIR/truth.toml.
+pub fn run(args: &SimulateArgs) -> Result<(), CliError> {
+    let robot = load_robot(&args.robot)?;
+    let kind = MeasurementKind::parse(&args.kind).ok_or_else(|| {
+        CliError::Usage(format!(
+            "--kind: '{}' is not one of position, pose, three-point, distance",
+            args.kind
+        ))
+    })?;
+    if args.poses == 0 {
+        return Err(CliError::Usage("--poses: must be at least 1".into()));
+    }
+    let errors = match args.errors.as_deref() {
+        None => None,
+        Some("table6.3") => {
+            if robot.modules.len() != 3 {
+                return Err(CliError::Usage(format!(
+                    "--errors table6.3 is for MRR-1's three modules; robot '{}' has {}",
+                    robot.name,
+                    robot.modules.len()
+                )));
+            }
+            Some(builtin::table_6_3_errors())
+        }
+        Some(other) => return Err(CliError::Usage(format!("--errors: unknown error set '{other}' (known: table6.3)"))),
+    };
+    let spec = SimulationSpec {
+        kind,
+        poses: args.poses,
+        validation_poses: args.validation_poses.unwrap_or(args.poses),
+        error_sigma: non_negative(args.error_sigma, "--error-sigma")?,
+        base_errors: args.base_errors,
+        noise: Noise {
+            position: non_negative(args.noise_pos, "--noise-pos")?,
+            rotation: non_negative(args.noise_rot, "--noise-rot")?,
+        },
+        seed: args.seed,
+    };
+    let sim = simulate(&robot, errors, &spec).map_err(CliError::Usage)?;
+    let mut truth = sim.truth.clone();
+    truth.name = format!("{} (truth)", robot.name);
+    truth.calibration = Some(CalibrationInfo {
+        solver: "simulate".into(),
+        identified: sim.errors.named(args.base_errors).into_iter().collect(),
+        statistics: [
+            ("error_sigma".to_string(), spec.error_sigma),
+            ("noise_pos".to_string(), spec.noise.position),
+            ("noise_rot".to_string(), spec.noise.rotation),
+            ("seed".to_string(), spec.seed as f64),
+        ]
+        .into_iter()
+        .collect(),
+        date: today(),
+        dataset: format!(
+            "simulate --robot {} --kind {} --poses {} --seed {}{}",
+            args.robot,
+            kind.as_str(),
+            spec.poses,
+            spec.seed,
+            args.errors.as_deref().map(|e| format!(" --errors {e}")).unwrap_or_default()
+        ),
+        version: VERSION.into(),
+    });
+    ensure_dir(&args.out)?;
+    let mut outputs = Outputs::new();
+    outputs.add(args.out.join("data.csv"), measurements_csv::write(&sim.data, &robot));
+    outputs.add(args.out.join("validation.csv"), measurements_csv::write(&sim.validation, &robot));
+    outputs.add(args.out.join("truth.toml"), robot_toml::write(&truth));
+    outputs.commit()?;
+    println!(
+        "wrote {0}/data.csv ({1} {2} measurements), {0}/validation.csv ({3}), {0}/truth.toml",
+        args.out.display(),
+        spec.poses,
+        kind.as_str(),
+        spec.validation_poses
+    );
+    Ok(())
+}

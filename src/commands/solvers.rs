@@ -1,0 +1,27 @@
+//! `mrrcal solvers`: the back ends, one line each, with their options and defaults.
+
+use crate::error::CliError;
+use clap::Args;
+use mrrcal_solvers::registry;
+
+/// Arguments of `solvers`.
+#[derive(Args, Debug)]
+pub struct SolversArgs {
+    /// Print as JSON instead.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// List the solvers.
+pub fn run(args: &SolversArgs) -> Result<(), CliError> {
+    let all = registry::describe();
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&all).unwrap_or_default());
+        return Ok(());
+    }
+    for solver in &all {
+        let options: Vec<String> = solver.options.iter().map(|o| format!("{}={}", o.name, o.default)).collect();
+        println!("{:<12} {}  [{}]", solver.name, solver.summary, options.join(" "));
+    }
+    Ok(())
+}
