@@ -24,11 +24,15 @@ pub struct OptionSpec {
 }
 
 /// Reads typed options from an [`OptionMap`], recording defaults and values used.
+///
+/// A composite back end reads a part's options under a name prefix with
+/// [`OptionReader::with_prefix`] (e.g. `ga-lm` reads `ga.generations`, `lm.ftol`).
 pub struct OptionReader<'a> {
     solver: &'a str,
     given: &'a OptionMap,
     used: OptionMap,
     specs: Vec<OptionSpec>,
+    prefix: String,
 }
 
 impl<'a> OptionReader<'a> {
@@ -39,31 +43,53 @@ impl<'a> OptionReader<'a> {
             given,
             used: OptionMap::new(),
             specs: Vec::new(),
+            prefix: String::new(),
         }
+    }
+
+    /// Run `read` with every option name prefixed by `prefix` (after any prefix
+    /// already in force): names are looked up, listed, recorded as used and named in
+    /// errors with the prefix, and [`OptionReader::finish`] checks them with all the
+    /// others, so an unknown name under the prefix is rejected like any other.
+    pub fn with_prefix<T>(
+        &mut self,
+        prefix: &str,
+        read: impl FnOnce(&mut OptionReader<'a>) -> Result<T, SolverError>,
+    ) -> Result<T, SolverError> {
+        let outer = self.prefix.len();
+        self.prefix.push_str(prefix);
+        let result = read(self);
+        self.prefix.truncate(outer);
+        result
+    }
+
+    fn full_name(&self, name: &str) -> String {
+        format!("{}{name}", self.prefix)
     }
 
     /// An `InvalidOption` error for option `name` with value `value`.
     pub fn invalid(&self, name: &str, value: impl ToString, reason: impl Into<String>) -> SolverError {
         SolverError::InvalidOption {
             solver: self.solver.to_string(),
-            option: name.to_string(),
+            option: self.full_name(name),
             value: value.to_string(),
             reason: reason.into(),
         }
     }
 
     fn raw(&mut self, name: &str, default: &str, help: &str) -> String {
+        let name = self.full_name(name);
         self.specs.push(OptionSpec {
-            name: name.to_string(),
+            name: name.clone(),
             default: default.to_string(),
             help: help.to_string(),
         });
         let value = self
             .given
-            .get(name)
+            .get(&name)
             .cloned()
             .unwrap_or_else(|| default.to_string());
-        self.used.insert(name.to_string(), value.clone());
+        self.used.insert(name, value.clone());
         value
     }
 
@@ -130,7 +156,7 @@ impl<'a> OptionReader<'a> {
 
     /// Whether the user gave `name` explicitly.
     pub fn was_given(&self, name: &str) -> bool {
-        self.given.contains_key(name)
+        self.given.contains_key(&self.full_name(name))
     }
 
     /// Options as used (defaults filled in); errors on any given option never read.

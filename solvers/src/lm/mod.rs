@@ -1,23 +1,308 @@
-//! TEMPORARY STUB — replaced by the back end's implementation.
+//! Back end `lm`: Levenberg–Marquardt on the nonlinear formulation ΔX(Δg) → 0
+//! (Lin 2008, Eq. 1.7), through the `levenberg-marquardt` crate, a port of MINPACK's
+//! `lmder` (Moré 1978, "The Levenberg–Marquardt algorithm: implementation and theory").
+//!
+//! Iterations are Jacobian evaluations: MINPACK computes one Jacobian per accepted
+//! step, and may try several trust-region steps (residual evaluations) per Jacobian.
+//! The history has one entry per Jacobian evaluation, at the iterate where it is
+//! taken, plus one for the final iterate when the last accepted step was not followed
+//! by a Jacobian (see `adapter.rs`).
+//!
+//! Residuals that fail or are not finite at a trial point make a rejected step (as in
+//! Ceres); the run is `Diverged` when it stops right after such a trial, or when the
+//! residuals at the start or a Jacobian are not finite.
+
+mod adapter;
 
 use crate::backend::{Backend, RunContext, Solvable, SolverOutcome};
 use crate::error::SolverError;
+use crate::evaluation::Evaluator;
 use crate::options::OptionReader;
+use crate::problem::{Jacobian, Vector};
+use crate::record::{Termination, TerminationStatus};
+use adapter::{Adapter, Observed};
+use levenberg_marquardt::{LeastSquaresProblem, LevenbergMarquardt, MinimizationReport, TerminationReason};
+
+/// Options of `lm`; MINPACK's names and meanings.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Options {
+    /// Stop when the actual and predicted relative reductions of the cost are both ≤ `ftol`.
+    pub ftol: f64,
+    /// Stop when the trust-region radius is ≤ `xtol`·‖D·x‖ (relative change of x).
+    pub xtol: f64,
+    /// Stop when every |cos| of the angle between r and a column of J is ≤ `gtol`.
+    pub gtol: f64,
+    /// Initial trust-region radius: `stepbound`·‖D·x₀‖, or `stepbound` if that is zero.
+    pub stepbound: f64,
+    /// Budget of residual evaluations: `patience`·(n + 1).
+    pub patience: usize,
+    /// Scale the variables by the Jacobian's column norms (MINPACK `mode = 1`).
+    pub scale_diag: bool,
+}
+
+impl Default for Options {
+    /// Tolerances 1e-14 (about 45 ε, near the crate's default 30 ε), MINPACK's
+    /// `factor = 100` and patience 100, scaled variables.
+    fn default() -> Self {
+        Options {
+            ftol: 1e-14,
+            xtol: 1e-14,
+            gtol: 1e-14,
+            stepbound: 100.0,
+            patience: 100,
+            scale_diag: true,
+        }
+    }
+}
+
+impl Options {
+    /// Read and validate `ftol`, `xtol`, `gtol`, `stepbound`, `patience`, `scale-diag`.
+    pub fn read(reader: &mut OptionReader) -> Result<Options, SolverError> {
+        let d = Options::default();
+        let options = Options {
+            ftol: reader.f64_in(
+                "ftol",
+                d.ftol,
+                0.0,
+                1.0,
+                "stop when actual and predicted relative cost reductions are both <= ftol",
+            )?,
+            xtol: reader.f64_in(
+                "xtol",
+                d.xtol,
+                0.0,
+                1.0,
+                "stop when the trust-region radius is <= xtol * |D x|",
+            )?,
+            gtol: reader.f64_in(
+                "gtol",
+                d.gtol,
+                0.0,
+                1.0,
+                "stop when |cos| between r and every Jacobian column is <= gtol",
+            )?,
+            stepbound: reader.f64_in(
+                "stepbound",
+                d.stepbound,
+                0.0,
+                1e12,
+                "initial trust-region radius factor: stepbound * |D x0| (stepbound if x0 = 0); > 0",
+            )?,
+            patience: reader.usize_in(
+                "patience",
+                d.patience,
+                1,
+                1_000_000,
+                "residual-evaluation budget: patience * (n + 1)",
+            )?,
+            scale_diag: reader.choice(
+                "scale-diag",
+                bool_word(d.scale_diag),
+                &["true", "false"],
+                "scale the variables by the Jacobian column norms",
+            )? == 0,
+        };
+        if let Some((option, value, reason)) = options.violation() {
+            return Err(reader.invalid(option, value, reason));
+        }
+        Ok(options)
+    }
+
+    /// The first precondition of the crate (which it `assert!`s) that these options break.
+    fn violation(&self) -> Option<(&'static str, f64, &'static str)> {
+        let non_negative = |v: f64| v.is_finite() && v >= 0.0;
+        [
+            (
+                "ftol",
+                self.ftol,
+                non_negative(self.ftol),
+                "must be finite and >= 0",
+            ),
+            (
+                "xtol",
+                self.xtol,
+                non_negative(self.xtol),
+                "must be finite and >= 0",
+            ),
+            (
+                "gtol",
+                self.gtol,
+                non_negative(self.gtol),
+                "must be finite and >= 0",
+            ),
+            (
+                "stepbound",
+                self.stepbound,
+                self.stepbound.is_finite() && self.stepbound > 0.0,
+                "must be finite and > 0",
+            ),
+            ("patience", self.patience as f64, self.patience > 0, "must be > 0"),
+        ]
+        .into_iter()
+        .find(|(_, _, ok, _)| !ok)
+        .map(|(option, value, _, reason)| (option, value, reason))
+    }
+}
+
+fn bool_word(value: bool) -> &'static str {
+    if value {
+        "true"
+    } else {
+        "false"
+    }
+}
+
+/// Minimise ½‖r(x)‖² from `x0` with MINPACK's Levenberg–Marquardt.
+///
+/// Evaluates only through `evaluator` (so the counts and the history are the
+/// framework's). Set-up errors (wrong start length, no parameters or residuals,
+/// options breaking the crate's preconditions) are `Err`; every numerical outcome is
+/// a termination status, with x the crate's last accepted iterate.
+pub fn minimize<P: Jacobian>(
+    evaluator: &Evaluator<P>,
+    x0: &Vector,
+    options: &Options,
+) -> Result<SolverOutcome, SolverError> {
+    let setup = |reason: String| SolverError::Setup {
+        solver: Lm::NAME.into(),
+        reason,
+    };
+    let n = evaluator.num_params();
+    if x0.len() != n {
+        return Err(setup(format!(
+            "start point has {} entries, the problem has {n} parameters",
+            x0.len()
+        )));
+    }
+    if n == 0 {
+        return Err(setup("the problem has no free parameters".into()));
+    }
+    if evaluator.num_residuals() == 0 {
+        return Err(setup("the problem has no residuals".into()));
+    }
+    if let Some((option, value, reason)) = options.violation() {
+        return Err(SolverError::InvalidOption {
+            solver: Lm::NAME.into(),
+            option: option.into(),
+            value: value.to_string(),
+            reason: reason.into(),
+        });
+    }
+    let solver = LevenbergMarquardt::new()
+        .with_ftol(options.ftol)
+        .with_xtol(options.xtol)
+        .with_gtol(options.gtol)
+        .with_stepbound(options.stepbound)
+        .with_patience(options.patience)
+        .with_scale_diag(options.scale_diag);
+    let (adapter, report) = solver.minimize(Adapter::new(evaluator, x0));
+    let x = adapter.params();
+    let observed = adapter.into_observed();
+    if report.objective_function.is_finite() && observed.recorded_at.as_ref() != Some(&x) {
+        evaluator.record_cost(observed.jacobians, report.objective_function, &[]);
+    }
+    let termination = termination(&report, &observed, options, n);
+    let mut outcome = SolverOutcome::new(x, termination, observed.jacobians);
+    if let Some(first) = &observed.first_bad_residual {
+        outcome.notes.push(format!(
+            "{} residual evaluation(s) failed or were not finite and were rejected as steps (first {first})",
+            observed.bad_residuals
+        ));
+    }
+    Ok(outcome)
+}
+
+/// Our status and message for the crate's termination reason.
+fn termination(
+    report: &MinimizationReport<f64>,
+    observed: &Observed,
+    options: &Options,
+    n: usize,
+) -> Termination {
+    use TerminationStatus::*;
+    let mapped = match &report.termination {
+        TerminationReason::ResidualsZero => Termination::new(Converged, "residuals are zero"),
+        TerminationReason::Orthogonal => Termination::new(
+            Converged,
+            format!(
+                "gtol reached: |cos| between r and every Jacobian column <= {:e}",
+                options.gtol
+            ),
+        ),
+        TerminationReason::Converged { ftol, xtol } => {
+            let mut reached = Vec::new();
+            if *ftol {
+                reached.push(format!(
+                    "ftol reached: actual and predicted relative cost reductions <= {:e}",
+                    options.ftol
+                ));
+            }
+            if *xtol {
+                reached.push(format!(
+                    "xtol reached: trust-region radius <= {:e} * |D x|",
+                    options.xtol
+                ));
+            }
+            Termination::new(Converged, reached.join("; "))
+        }
+        TerminationReason::NoImprovementPossible(test) => Termination::new(
+            Stalled,
+            format!(
+                "no further improvement possible: the {test} test holds at machine precision \
+                 ({:e}) but not at the requested {test}; raise {test}",
+                f64::EPSILON
+            ),
+        ),
+        TerminationReason::LostPatience => Termination::new(
+            BudgetExhausted,
+            format!(
+                "{} residual evaluations reached the budget patience * (n + 1) = {} * {}",
+                report.number_of_evaluations,
+                options.patience,
+                n + 1
+            ),
+        ),
+        TerminationReason::Numerical(what) => {
+            Termination::new(Diverged, format!("non-finite value in the {what}"))
+        }
+        TerminationReason::User(what) => observed
+            .jacobian_failure
+            .clone()
+            .unwrap_or_else(|| Termination::new(NumericalError, format!("the problem returned no {what}"))),
+        other @ (TerminationReason::NoParameters
+        | TerminationReason::NoResiduals
+        | TerminationReason::WrongDimensions(_)) => Termination::new(
+            NumericalError,
+            format!("levenberg-marquardt refused the problem: {other:?}"),
+        ),
+    };
+    if observed.last_finite || matches!(mapped.status, Diverged | NumericalError) {
+        return mapped;
+    }
+    Termination::new(
+        Diverged,
+        format!(
+            "the residuals at the last trial point were not finite; stopped at the last finite \
+             iterate ({})",
+            mapped.message
+        ),
+    )
+}
 
 /// Back end `lm`.
 pub struct Lm;
 
 impl Backend for Lm {
     const NAME: &'static str = "lm";
-    const SUMMARY: &'static str = "stub";
-    type Options = ();
-    fn read_options(_reader: &mut OptionReader) -> Result<(), SolverError> {
-        Ok(())
+    const SUMMARY: &'static str =
+        "Levenberg-Marquardt (MINPACK lmder port); iterations = Jacobian evaluations";
+    type Options = Options;
+
+    fn read_options(reader: &mut OptionReader) -> Result<Options, SolverError> {
+        Options::read(reader)
     }
-    fn solve<P: Solvable>(_context: &RunContext<P>, _options: &()) -> Result<SolverOutcome, SolverError> {
-        Err(SolverError::Setup {
-            solver: Self::NAME.into(),
-            reason: "not implemented".into(),
-        })
+
+    fn solve<P: Solvable>(context: &RunContext<P>, options: &Options) -> Result<SolverOutcome, SolverError> {
+        minimize(&context.evaluator, &context.x0, options)
     }
 }
