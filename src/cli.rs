@@ -24,8 +24,16 @@ pub enum Command {
     Simulate(commands::simulate::SimulateArgs),
     /// Identify the geometric errors from measurements and write the calibrated robot.
     Calibrate(commands::calibrate::CalibrateArgs),
+    /// Identifiability of the parameters from a dataset: rank, singular values, κ, O1–O4, null space.
+    Analyze(commands::analyze::AnalyzeArgs),
+    /// Compare solvers on identical datasets and write a Markdown report with plots.
+    Compare(commands::compare::CompareArgs),
     /// List the solvers with their options and defaults.
     Solvers(commands::solvers::SolversArgs),
+    /// Convert a URDF chain into the six-parameter model.
+    ImportUrdf(commands::urdf::ImportUrdfArgs),
+    /// Write a (calibrated) robot as URDF.
+    ExportUrdf(commands::urdf::ExportUrdfArgs),
 }
 
 /// Options shared by commands that build a calibration problem.
@@ -70,6 +78,10 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
         Command::Fk(args) => commands::fk::run(&args),
         Command::Simulate(args) => commands::simulate::run(&args),
         Command::Calibrate(args) => commands::calibrate::run(&args),
+        Command::Analyze(args) => commands::analyze::run(&args),
+        Command::Compare(args) => commands::compare::run(&args),
         Command::Solvers(args) => commands::solvers::run(&args),
+        Command::ImportUrdf(args) => commands::urdf::import(&args),
+        Command::ExportUrdf(args) => commands::urdf::export(&args),
     }
 }

@@ -1,9 +1,12 @@
 //! One module per command.
 
+pub mod analyze;
 pub mod calibrate;
+pub mod compare;
 pub mod fk;
 pub mod simulate;
 pub mod solvers;
+pub mod urdf;
 
 use crate::error::CliError;
 
