@@ -94,13 +94,17 @@ impl<'a> OptionReader<'a> {
     }
 
     /// A value parsed with `FromStr`.
-    pub fn parse<T: FromStr + ToString>(
+    pub fn parse<T: FromStr + ToString + 'static>(
         &mut self,
         name: &str,
         default: T,
         help: &str,
     ) -> Result<T, SolverError> {
-        let text = self.raw(name, &default.to_string(), help);
+        let default_text = match (&default as &dyn std::any::Any).downcast_ref::<f64>() {
+            Some(v) => compact_number(*v),
+            None => default.to_string(),
+        };
+        let text = self.raw(name, &default_text, help);
         text.trim()
             .parse::<T>()
             .map_err(|_| self.invalid(name, &text, format!("not a valid {}", std::any::type_name::<T>())))
@@ -115,7 +119,11 @@ impl<'a> OptionReader<'a> {
         max: f64,
         help: &str,
     ) -> Result<f64, SolverError> {
-        let value: f64 = self.parse(name, default, help)?;
+        let text = self.raw(name, &compact_number(default), help);
+        let value: f64 = text
+            .trim()
+            .parse()
+            .map_err(|_| self.invalid(name, &text, "not a number"))?;
         if !value.is_finite() || value < min || value > max {
             return Err(self.invalid(name, value, format!("must be a finite number in [{min}, {max}]")));
         }
@@ -179,6 +187,15 @@ impl<'a> OptionReader<'a> {
     /// The options read so far, for listings.
     pub fn specs(&self) -> &[OptionSpec] {
         &self.specs
+    }
+}
+
+/// A number as short as it reads back exactly: `1e-12` rather than `0.000000000001`.
+pub fn compact_number(v: f64) -> String {
+    if v != 0.0 && (v.abs() < 1e-3 || v.abs() >= 1e6) {
+        format!("{v:e}")
+    } else {
+        format!("{v}")
     }
 }
 

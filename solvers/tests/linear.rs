@@ -477,7 +477,7 @@ impl LinearModelSource for Line {
     ) -> Result<Self::Model<'a>, ProblemError> {
         match config.error_model {
             ErrorModel::FullPose => Err(ProblemError::Evaluation("the data have no orientations".into())),
-            ErrorModel::Position => Ok(JacobianModel::new(self, x0)),
+            ErrorModel::Position | ErrorModel::Auto => Ok(JacobianModel::new(self, x0)),
         }
     }
 }
@@ -651,7 +651,11 @@ fn model_that_cannot_be_built_is_a_setup_error() {
     let counters = Counters::default();
     let evaluator = Evaluator::new(&Line, &counters);
     let x0 = Vector::from_element(1, 3.0);
-    let refused = identify(&evaluator, &x0, &Options::default());
+    let full_pose = Options {
+        error_model: ErrorModel::FullPose,
+        ..Options::default()
+    };
+    let refused = identify(&evaluator, &x0, &full_pose);
     assert!(matches!(&refused, Err(SolverError::Setup { reason, .. }) if reason.contains("orientations")));
     let record = run_backend::<Linear, _>(&options(&[("error-model", "position")]), &Line, &x0, 0).unwrap();
     assert_eq!(record.termination.status, TerminationStatus::Converged);
@@ -727,7 +731,7 @@ fn options_round_trip_and_listing() {
             "step-tolerance"
         ]
     );
-    assert_eq!(used["error-model"], "pose");
+    assert_eq!(used["error-model"], "auto");
     assert_eq!(used["category"], "3");
     let given = options(&[
         ("category", "1"),

@@ -79,8 +79,11 @@ use crate::record::{Termination, TerminationStatus};
 pub const DIVERGENCE_FACTOR: f64 = 1e6;
 
 /// Option values of `error-model`, in listing order (the first is the default).
-const ERROR_MODELS: [(&str, ErrorModel); 2] =
-    [("pose", ErrorModel::FullPose), ("position", ErrorModel::Position)];
+const ERROR_MODELS: [(&str, ErrorModel); 3] = [
+    ("auto", ErrorModel::Auto),
+    ("pose", ErrorModel::FullPose),
+    ("position", ErrorModel::Position),
+];
 
 /// Options of the `linear` back end.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -92,7 +95,8 @@ pub struct Options {
     /// sensitivity).
     pub category: u8,
     /// Position-only (Eq. 4.5) or full-pose (Eq. 4.2) rows (option `error-model`,
-    /// `pose` | `position`). Default full pose.
+    /// `auto` | `pose` | `position`). Default `auto`: full pose where the data observe
+    /// the tip orientation, position rows otherwise.
     pub error_model: ErrorModel,
     /// Stop when RMSE ≤ this (the thesis's |δ|, Fig. 4.1; option `tolerance`, ≥ 0, in
     /// the units of ΔX). Default 1e-12: the thesis's panel uses 1e-5, but our
@@ -122,7 +126,7 @@ impl Default for Options {
     fn default() -> Self {
         Options {
             category: 3,
-            error_model: ErrorModel::FullPose,
+            error_model: ErrorModel::Auto,
             tolerance: 1e-12,
             max_iterations: 50,
             relaxation: 1.0,

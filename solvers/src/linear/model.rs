@@ -12,6 +12,9 @@ use crate::problem::{Matrix, ProblemError, Vector};
 /// Error model (thesis §4.1).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum ErrorModel {
+    /// Full pose where the data observe orientation, position rows otherwise (the
+    /// model decides from its data).
+    Auto,
     /// Position rows only, Eq. 4.5–4.6 (also on full-pose data).
     Position,
     /// Position and orientation rows, Eq. 4.2–4.4.
