@@ -141,7 +141,14 @@ pub struct Options {
 }
 
 impl Default for Options {
-    /// The thesis's panel (Fig. 6.8) where it sets a value, MATLAB's defaults elsewhere.
+    /// The thesis's panel (Fig. 6.8) where it sets a value (population 50, 1500
+    /// generations, fitness limit 1e-5, bounds ±0.005, w1 = w2 = 1), MATLAB's defaults
+    /// elsewhere, except for two settings the thesis says it tuned "after several
+    /// trials" (§6.2) towards "high crossover and low mutation": arithmetic crossover
+    /// and a mutation σ of 0.3 of the bound range. With MATLAB's scattered crossover
+    /// and σ = 1 the single configuration of §6.2 stalls near 5e-5; with these it
+    /// reaches the 1e-5 limit in about 250 generations, as Fig. 6.9 does (tested in
+    /// tests/solvers_on_robots.rs).
     fn default() -> Self {
         Options {
             cost: CostKind::Merit,
@@ -156,8 +163,8 @@ impl Default for Options {
             elite: 2,
             selection: Selection::StochasticUniform,
             crossover_fraction: 0.8,
-            crossover: Crossover::Scattered,
-            mutation_scale: 1.0,
+            crossover: Crossover::Arithmetic,
+            mutation_scale: 0.3,
             mutation_shrink: 1.0,
             subpopulations: 1,
             migration_interval: 20,
