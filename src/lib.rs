@@ -6,9 +6,12 @@
 //! the robot model and file formats in `mrrcal-problems`.
 #![warn(missing_docs)]
 
+pub mod analysis;
 pub mod calibration_run;
 pub mod cli;
 pub mod commands;
+pub mod compare;
 pub mod error;
 pub mod inputs;
 pub mod output;
+pub mod report;

@@ -56,7 +56,10 @@ fn stage(path: &Path, contents: &[u8]) -> Result<PathBuf, CliError> {
         .file_name()
         .ok_or_else(|| CliError::Output(format!("{} is not a file path", path.display())))?;
     if path.is_dir() {
-        return Err(CliError::Output(format!("{} is a directory, expected a file path", path.display())));
+        return Err(CliError::Output(format!(
+            "{} is a directory, expected a file path",
+            path.display()
+        )));
     }
     let parent = match path.parent() {
         Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
@@ -69,7 +72,11 @@ fn stage(path: &Path, contents: &[u8]) -> Result<PathBuf, CliError> {
             parent.display()
         )));
     }
-    let temporary = parent.join(format!(".{}.mrrcal-partial-{}", name.to_string_lossy(), std::process::id()));
+    let temporary = parent.join(format!(
+        ".{}.mrrcal-partial-{}",
+        name.to_string_lossy(),
+        std::process::id()
+    ));
     let result = fs::File::create(&temporary).and_then(|mut f| {
         f.write_all(contents)?;
         f.sync_all()
@@ -86,7 +93,11 @@ fn stage(path: &Path, contents: &[u8]) -> Result<PathBuf, CliError> {
 /// Create output directory `dir` (and parents) if missing; an error names it.
 pub fn ensure_dir(dir: &Path) -> Result<(), CliError> {
     if dir.exists() && !dir.is_dir() {
-        return Err(CliError::Output(format!("{} exists and is not a directory", dir.display())));
+        return Err(CliError::Output(format!(
+            "{} exists and is not a directory",
+            dir.display()
+        )));
     }
-    fs::create_dir_all(dir).map_err(|e| CliError::Output(format!("cannot create directory {}: {e}", dir.display())))
+    fs::create_dir_all(dir)
+        .map_err(|e| CliError::Output(format!("cannot create directory {}: {e}", dir.display())))
 }

@@ -3,7 +3,7 @@
 use crate::joint::JointType;
 use crate::params::ModelErrors;
 use crate::reconfiguration::PathMatrix;
-use crate::robot::{Base, Module, Robot};
+use crate::robot::{Base, Module, Robot, Target};
 use nalgebra::Vector3;
 
 /// Names accepted wherever a robot file is.
@@ -28,11 +28,24 @@ fn module(joint: JointType, body: [f64; 3], pry_deg: [f64; 3], limits: Vec<[f64;
     }
 }
 
+/// The three-point target of the built-in robots (SPEC §2's example, Fig. 3.6): sphere
+/// centres 5 cm along the tip frame's x, y and z axes, so that `simulate --kind
+/// three-point` works on them.
+pub fn default_target() -> Target {
+    Target {
+        points: [
+            Vector3::new(0.05, 0.0, 0.0),
+            Vector3::new(0.0, 0.05, 0.0),
+            Vector3::new(0.0, 0.0, 0.05),
+        ],
+    }
+}
+
 fn degrees(lo: f64, hi: f64) -> [f64; 2] {
     [lo.to_radians(), hi.to_radians()]
 }
 
-/// MRR-1, Table 6.1: base at (0, 0, 0.8); R, R, P modules.
+/// MRR-1, Table 6.1: base at (0, 0, 0.8); R, R, P modules; the [`default_target`].
 pub fn mrr1() -> Robot {
     Robot {
         name: "MRR-1".into(),
@@ -41,11 +54,26 @@ pub fn mrr1() -> Robot {
             orientation: Vector3::zeros(),
         },
         modules: vec![
-            module(JointType::Revolute, [0.5, 0.0, -0.15], [0.0; 3], vec![degrees(-180.0, 180.0)]),
-            module(JointType::Revolute, [0.4, 0.0, 0.0], [0.0; 3], vec![degrees(-180.0, 180.0)]),
-            module(JointType::Prismatic, [0.0, 0.0, 0.2], [0.0, 180.0, 0.0], vec![[0.0, 0.3]]),
+            module(
+                JointType::Revolute,
+                [0.5, 0.0, -0.15],
+                [0.0; 3],
+                vec![degrees(-180.0, 180.0)],
+            ),
+            module(
+                JointType::Revolute,
+                [0.4, 0.0, 0.0],
+                [0.0; 3],
+                vec![degrees(-180.0, 180.0)],
+            ),
+            module(
+                JointType::Prismatic,
+                [0.0, 0.0, 0.2],
+                [0.0, 180.0, 0.0],
+                vec![[0.0, 0.3]],
+            ),
         ],
-        target: None,
+        target: Some(default_target()),
         reconfiguration: None,
         calibration: None,
     }
@@ -56,13 +84,14 @@ pub fn mrr1() -> Robot {
 pub fn mrr1_reconfigured() -> Robot {
     let mut robot = mrr1();
     robot.name = "MRR-1 reconfigured".into();
-    robot.reconfiguration =
-        Some(PathMatrix::new(vec![vec![1, 0, 0], vec![1, 1, 1], vec![1, 0, 1]], 3).expect("Eq. 7.4 is a chain"));
+    robot.reconfiguration = Some(
+        PathMatrix::new(vec![vec![1, 0, 0], vec![1, 1, 1], vec![1, 0, 1]], 3).expect("Eq. 7.4 is a chain"),
+    );
     robot
 }
 
 /// A six-joint industrial-size arm (about 1.3 m reach, KUKA-like layout) in the
-/// six-parameter model: 36 error parameters.
+/// six-parameter model: 36 error parameters; the [`default_target`].
 pub fn arm6() -> Robot {
     use JointType::Revolute;
     Robot {
@@ -72,14 +101,44 @@ pub fn arm6() -> Robot {
             orientation: Vector3::zeros(),
         },
         modules: vec![
-            module(Revolute, [0.15, 0.0, 0.40], [0.0, 0.0, 0.0], vec![degrees(-170.0, 170.0)]),
-            module(Revolute, [0.60, 0.0, 0.0], [90.0, 0.0, 0.0], vec![degrees(-140.0, 40.0)]),
-            module(Revolute, [0.12, 0.0, 0.0], [0.0, 0.0, 0.0], vec![degrees(-60.0, 160.0)]),
-            module(Revolute, [0.0, 0.0, 0.62], [0.0, 90.0, 0.0], vec![degrees(-180.0, 180.0)]),
-            module(Revolute, [0.0, 0.0, 0.0], [0.0, -90.0, 0.0], vec![degrees(-120.0, 120.0)]),
-            module(Revolute, [0.0, 0.0, 0.10], [0.0, 90.0, 0.0], vec![degrees(-180.0, 180.0)]),
+            module(
+                Revolute,
+                [0.15, 0.0, 0.40],
+                [0.0, 0.0, 0.0],
+                vec![degrees(-170.0, 170.0)],
+            ),
+            module(
+                Revolute,
+                [0.60, 0.0, 0.0],
+                [90.0, 0.0, 0.0],
+                vec![degrees(-140.0, 40.0)],
+            ),
+            module(
+                Revolute,
+                [0.12, 0.0, 0.0],
+                [0.0, 0.0, 0.0],
+                vec![degrees(-60.0, 160.0)],
+            ),
+            module(
+                Revolute,
+                [0.0, 0.0, 0.62],
+                [0.0, 90.0, 0.0],
+                vec![degrees(-180.0, 180.0)],
+            ),
+            module(
+                Revolute,
+                [0.0, 0.0, 0.0],
+                [0.0, -90.0, 0.0],
+                vec![degrees(-120.0, 120.0)],
+            ),
+            module(
+                Revolute,
+                [0.0, 0.0, 0.10],
+                [0.0, 90.0, 0.0],
+                vec![degrees(-180.0, 180.0)],
+            ),
         ],
-        target: None,
+        target: Some(default_target()),
         reconfiguration: None,
         calibration: None,
     }

@@ -22,12 +22,14 @@
 //! measurements of w₁‖Δp‖₂ + w₂‖R − R_m‖₂ (spectral norm), with the distance error
 //! |Δd| (distance kind) and the mean centre error (three-point kind) for Δp.
 
-use crate::kinematics::{Chain, LinkFrame, Pose};
+use crate::kinematics::{Chain, JointMotion, LinkFrame, Pose};
 use crate::measurement::{Dataset, Measurement, MeasurementKind, Observation};
 use crate::params::ParameterLayout;
 use crate::robot::{Robot, Target};
 use crate::rotation::{left_jacobian_inverse, log_so3, pry_rate_matrix, rotation_difference_spectral_norm};
-use mrrcal_solvers::problem::{Blocks, Jacobian, Matrix, Merit, ParameterInfo, ProblemError, Residuals, Vector};
+use mrrcal_solvers::problem::{
+    Blocks, Jacobian, Matrix, Merit, ParameterInfo, ProblemError, Residuals, Vector,
+};
 use nalgebra::{Matrix3, Vector3};
 
 /// Weights of position and orientation errors (Eq. 5.4's w₁, w₂).
@@ -59,6 +61,19 @@ struct Sensitivity {
     pivot: Vector3<f64>,
 }
 
+/// Where a free parameter acts (see [`CalibrationProblem::slots`]).
+#[derive(Debug, Clone, Copy)]
+enum Slot {
+    /// Base position component c.
+    BaseTranslation(usize),
+    /// A base PRY angle: its column of Φ(θ_base).
+    BaseRotation(Vector3<f64>),
+    /// Body-vector component c of the module at this link.
+    LinkTranslation(usize, usize),
+    /// A static PRY angle of the module at this link: its column of Φ(θ_s).
+    LinkRotation(usize, Vector3<f64>),
+}
+
 impl Sensitivity {
     fn point(&self, p: &Vector3<f64>) -> Vector3<f64> {
         self.translation + self.rotation.cross(&(p - self.pivot))
@@ -74,13 +89,44 @@ pub struct CalibrationProblem {
     dataset: Dataset,
     weights: Weights,
     rows_per_measurement: usize,
+    /// The chain of `robot` (x = 0), corrected per evaluation by [`Chain::corrected`].
+    nominal: Chain,
+    /// The joint motions of every measurement (x changes the chain, never q).
+    motions: Vec<MeasurementMotions>,
+}
+
+/// The joint motions of one measurement's configurations ([`Chain::motions`]): the
+/// trigonometry of its joint values, done once instead of at every evaluation.
+#[derive(Debug, Clone)]
+struct MeasurementMotions {
+    /// At q.
+    a: Vec<JointMotion>,
+    /// At the second configuration q_b of a distance measurement (empty otherwise).
+    b: Vec<JointMotion>,
+}
+
+impl MeasurementMotions {
+    fn of(chain: &Chain, m: &Measurement) -> Self {
+        MeasurementMotions {
+            a: chain.motions(&m.q),
+            b: match &m.observation {
+                Observation::Distance { q_b, .. } => chain.motions(q_b),
+                _ => Vec::new(),
+            },
+        }
+    }
 }
 
 impl CalibrationProblem {
     /// The problem of correcting `robot` with the free parameters of `layout` from
     /// `dataset`. Fails when the data do not fit the robot (joint counts, a
     /// three-point set without `[target]`, no data).
-    pub fn new(robot: Robot, layout: ParameterLayout, dataset: Dataset, weights: Weights) -> Result<Self, String> {
+    pub fn new(
+        robot: Robot,
+        layout: ParameterLayout,
+        dataset: Dataset,
+        weights: Weights,
+    ) -> Result<Self, String> {
         if layout.modules() != robot.modules.len() {
             return Err(format!(
                 "parameter layout is for {} modules, the robot has {}",
@@ -124,7 +170,14 @@ impl CalibrationProblem {
             MeasurementKind::ThreePoint => 9,
             MeasurementKind::Distance => 1,
         };
+        let nominal = Chain::new(&robot);
         Ok(CalibrationProblem {
+            motions: dataset
+                .measurements
+                .iter()
+                .map(|m| MeasurementMotions::of(&nominal, m))
+                .collect(),
+            nominal,
             robot,
             layout,
             dataset,
@@ -173,8 +226,29 @@ impl CalibrationProblem {
         Ok(())
     }
 
+    /// The chain of [`Self::corrected_robot`], made without cloning the robot.
     fn chain(&self, x: &Vector) -> Chain {
-        Chain::new(&self.corrected_robot(x))
+        self.nominal.corrected(&self.layout.errors(x))
+    }
+
+    /// Where each free parameter acts on `chain`: computed once per Jacobian, not per
+    /// measurement (the PRY rate matrices Φ, Eq. 4.25, and the link of each module).
+    fn slots(&self, chain: &Chain) -> Vec<Slot> {
+        let mut link_of = vec![0; chain.links.len()];
+        for (link, l) in chain.links.iter().enumerate() {
+            link_of[l.module] = link;
+        }
+        (0..self.layout.len())
+            .map(|k| match self.layout.slot(k) {
+                (None, c) if c < 3 => Slot::BaseTranslation(c),
+                (None, c) => Slot::BaseRotation(pry_rate_matrix(&chain.base_pry).column(c - 3).into()),
+                (Some(m), c) if c < 3 => Slot::LinkTranslation(link_of[m], c),
+                (Some(m), c) => {
+                    let link = link_of[m];
+                    Slot::LinkRotation(link, pry_rate_matrix(&chain.links[link].pry).column(c - 3).into())
+                }
+            })
+            .collect()
     }
 
     fn target(&self) -> [Vector3<f64>; 3] {
@@ -186,10 +260,16 @@ impl CalibrationProblem {
     }
 
     /// Residual rows of one measurement, written into `out`.
-    fn measurement_residual(&self, chain: &Chain, m: &Measurement, out: &mut [f64]) {
+    fn measurement_residual(
+        &self,
+        chain: &Chain,
+        m: &Measurement,
+        motions: &MeasurementMotions,
+        out: &mut [f64],
+    ) {
         let w1 = self.weights.position;
         let w2 = self.weights.orientation;
-        let tip = chain.tip(&m.q);
+        let tip = chain.tip_with_motions(&motions.a);
         match &m.observation {
             Observation::Position(p) => write3(out, 0, &((tip.position - p) * w1)),
             Observation::Pose { position, rotation } => {
@@ -201,50 +281,47 @@ impl CalibrationProblem {
                     write3(out, 3 * k, &((tip.position + tip.rotation * t - points[k]) * w1));
                 }
             }
-            Observation::Distance { q_b, distance } => {
-                let b = chain.tip(q_b);
+            Observation::Distance { distance, .. } => {
+                let b = chain.tip_with_motions(&motions.b);
                 out[0] = w1 * ((tip.position - b.position).norm() - distance);
             }
         }
     }
 
-    /// The sensitivities of all free parameters at joint values q.
-    fn sensitivities(&self, chain: &Chain, q: &[f64], frames: &mut Vec<LinkFrame>, out: &mut Vec<Sensitivity>) -> Pose {
-        let tip = chain.tip_with_frames(q, frames);
+    /// The sensitivities of all free parameters (their [`Self::slots`]) at joint values q.
+    fn sensitivities(
+        &self,
+        chain: &Chain,
+        slots: &[Slot],
+        motions: &[JointMotion],
+        frames: &mut Vec<LinkFrame>,
+        out: &mut Vec<Sensitivity>,
+    ) -> Pose {
+        let tip = chain.tip_with_frames_and_motions(motions, frames);
         out.clear();
-        for k in 0..self.layout.len() {
-            let (module, c) = self.layout.slot(k);
+        for (k, slot) in slots.iter().enumerate() {
             let mut s = Sensitivity {
                 column: k,
                 translation: Vector3::zeros(),
                 rotation: Vector3::zeros(),
                 pivot: Vector3::zeros(),
             };
-            match module {
-                None => {
-                    if c < 3 {
-                        s.translation[c] = 1.0;
-                    } else {
-                        s.rotation = pry_rate_matrix(&chain.base_pry).column(c - 3).into();
-                        s.pivot = chain.base_position;
-                    }
+            match *slot {
+                Slot::BaseTranslation(c) => s.translation[c] = 1.0,
+                Slot::BaseRotation(axis) => {
+                    s.rotation = axis;
+                    s.pivot = chain.base_position;
                 }
-                Some(m) => {
-                    let link = chain.links.iter().position(|l| l.module == m).expect("every module is a link");
-                    let frame = &frames[link];
-                    if c < 3 {
-                        s.translation = frame.rotation.column(c).into();
-                    } else {
-                        s.rotation = frame.parent_rotation * pry_rate_matrix(&chain.links[link].pry).column(c - 3);
-                        s.pivot = frame.origin;
-                    }
+                Slot::LinkTranslation(link, c) => s.translation = frames[link].rotation.column(c).into(),
+                Slot::LinkRotation(link, axis) => {
+                    s.rotation = frames[link].parent_rotation * axis;
+                    s.pivot = frames[link].origin;
                 }
             }
             out.push(s);
         }
         tip
     }
-
 }
 
 fn write3(out: &mut [f64], at: usize, v: &Vector3<f64>) {
@@ -267,8 +344,13 @@ impl Residuals for CalibrationProblem {
         let chain = self.chain(x);
         let rows = self.rows_per_measurement;
         let mut r = Vector::zeros(self.num_residuals());
-        for (i, m) in self.dataset.measurements.iter().enumerate() {
-            self.measurement_residual(&chain, m, &mut r.as_mut_slice()[i * rows..(i + 1) * rows]);
+        for (i, (m, motions)) in self.dataset.measurements.iter().zip(&self.motions).enumerate() {
+            self.measurement_residual(
+                &chain,
+                m,
+                motions,
+                &mut r.as_mut_slice()[i * rows..(i + 1) * rows],
+            );
         }
         Ok(r)
     }
@@ -287,12 +369,13 @@ impl Jacobian for CalibrationProblem {
         let rows = self.rows_per_measurement;
         let mut jac = Matrix::zeros(self.num_residuals(), self.layout.len());
         let mut frames = Vec::with_capacity(chain.links.len());
+        let slots = self.slots(&chain);
         let mut sens = Vec::with_capacity(self.layout.len());
         let mut sens_b = Vec::with_capacity(self.layout.len());
         let target = self.target();
-        for (i, m) in self.dataset.measurements.iter().enumerate() {
+        for (i, (m, motions)) in self.dataset.measurements.iter().zip(&self.motions).enumerate() {
             let row = i * rows;
-            let tip = self.sensitivities(&chain, &m.q, &mut frames, &mut sens);
+            let tip = self.sensitivities(&chain, &slots, &motions.a, &mut frames, &mut sens);
             match &m.observation {
                 Observation::Position(_) => {
                     for s in &sens {
@@ -300,7 +383,8 @@ impl Jacobian for CalibrationProblem {
                     }
                 }
                 Observation::Pose { rotation, .. } => {
-                    let jinv: Matrix3<f64> = left_jacobian_inverse(&log_so3(&(tip.rotation * rotation.transpose())));
+                    let jinv: Matrix3<f64> =
+                        left_jacobian_inverse(&log_so3(&(tip.rotation * rotation.transpose())));
                     for s in &sens {
                         set3(&mut jac, row, s.column, &(s.point(&tip.position) * w1));
                         set3(&mut jac, row + 3, s.column, &(jinv * s.rotation * w2));
@@ -314,13 +398,14 @@ impl Jacobian for CalibrationProblem {
                         }
                     }
                 }
-                Observation::Distance { q_b, .. } => {
-                    let tip_b = self.sensitivities(&chain, q_b, &mut frames, &mut sens_b);
+                Observation::Distance { .. } => {
+                    let tip_b = self.sensitivities(&chain, &slots, &motions.b, &mut frames, &mut sens_b);
                     let d = tip.position - tip_b.position;
                     let n = d.norm();
                     let u = if n > 0.0 { d / n } else { Vector3::zeros() };
                     for (a, b) in sens.iter().zip(&sens_b) {
-                        jac[(row, a.column)] = w1 * u.dot(&(a.point(&tip.position) - b.point(&tip_b.position)));
+                        jac[(row, a.column)] =
+                            w1 * u.dot(&(a.point(&tip.position) - b.point(&tip_b.position)));
                     }
                 }
             }
@@ -338,8 +423,8 @@ impl Merit for CalibrationProblem {
         let w2 = self.weights.orientation;
         let target = self.target();
         let mut total = 0.0;
-        for m in &self.dataset.measurements {
-            let tip = chain.tip(&m.q);
+        for (m, motions) in self.dataset.measurements.iter().zip(&self.motions) {
+            let tip = chain.tip_with_motions(&motions.a);
             total += match &m.observation {
                 Observation::Position(p) => w1 * (tip.position - p).norm(),
                 Observation::Pose { position, rotation } => {
@@ -354,8 +439,9 @@ impl Merit for CalibrationProblem {
                         .sum::<f64>()
                         / 3.0
                 }
-                Observation::Distance { q_b, distance } => {
-                    w1 * ((tip.position - chain.tip(q_b).position).norm() - distance).abs()
+                Observation::Distance { distance, .. } => {
+                    w1 * ((tip.position - chain.tip_with_motions(&motions.b).position).norm() - distance)
+                        .abs()
                 }
             };
         }
@@ -371,7 +457,11 @@ impl Blocks for CalibrationProblem {
 
     fn restrict(&self, blocks: &[usize]) -> Self {
         let mut out = self.clone();
-        out.dataset.measurements = blocks.iter().map(|&i| self.dataset.measurements[i].clone()).collect();
+        out.dataset.measurements = blocks
+            .iter()
+            .map(|&i| self.dataset.measurements[i].clone())
+            .collect();
+        out.motions = blocks.iter().map(|&i| self.motions[i].clone()).collect();
         out
     }
 }
@@ -380,4 +470,56 @@ fn set3(jac: &mut Matrix, row: usize, column: usize, v: &Vector3<f64>) {
     jac[(row, column)] = v.x;
     jac[(row + 1, column)] = v.y;
     jac[(row + 2, column)] = v.z;
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::builtin;
+    use crate::simulate::{simulate, Noise, SimulationSpec};
+
+    /// The cached joint motions follow the measurements through `restrict`: a
+    /// restricted problem's residuals are the full problem's rows of those blocks.
+    #[test]
+    fn restricted_problem_evaluates_its_own_measurements() {
+        let robot = builtin::mrr1();
+        for kind in [MeasurementKind::Pose, MeasurementKind::Distance] {
+            let spec = SimulationSpec {
+                kind,
+                poses: 6,
+                validation_poses: 0,
+                error_sigma: 0.003,
+                base_errors: false,
+                noise: Noise::default(),
+                seed: 3,
+            };
+            let data = simulate(&robot, None, &spec).expect("simulates").data;
+            let layout = ParameterLayout::new(3, false, &[]).expect("layout");
+            let full =
+                CalibrationProblem::new(robot.clone(), layout, data, Weights::default()).expect("problem");
+            let x = Vector::from_fn(full.num_params(), |i, _| 1e-3 * (i as f64 - 7.0));
+            let rows = full.rows_per_measurement();
+            let r = full.residuals(&x).expect("evaluates");
+            let part = full.restrict(&[4, 1]);
+            let rp = part.residuals(&x).expect("evaluates");
+            for (k, block) in [4, 1].into_iter().enumerate() {
+                assert_eq!(rp.rows(k * rows, rows), r.rows(block * rows, rows));
+            }
+            let j = full.jacobian(&x).expect("evaluates");
+            let jp = part.jacobian(&x).expect("evaluates");
+            assert_eq!(jp.rows(0, rows), j.rows(4 * rows, rows));
+            let single = full.restrict(&[1]);
+            let expected = CalibrationProblem::new(
+                robot.clone(),
+                full.layout().clone(),
+                Dataset {
+                    measurements: vec![full.dataset().measurements[1].clone()],
+                    ..full.dataset().clone()
+                },
+                Weights::default(),
+            )
+            .expect("problem");
+            assert_eq!(single.merit(&x), expected.merit(&x));
+        }
+    }
 }

@@ -6,16 +6,18 @@
 //! `mrrcal-solvers`, built-in robots, simulation, and the file formats of SPEC §2–§3.
 #![warn(missing_docs)]
 
+pub mod accuracy;
 pub mod builtin;
+pub mod calibration;
+pub mod io;
 pub mod joint;
 pub mod kinematics;
+pub mod linear_model;
+pub mod measurement;
 pub mod params;
 pub mod reconfiguration;
 pub mod robot;
 pub mod rotation;
-pub mod calibration;
-pub mod measurement;
-pub mod accuracy;
 pub mod simulate;
-pub mod io;
-pub mod linear_model;
+pub mod three_point;
+pub mod urdf;

@@ -11,7 +11,14 @@ use nalgebra::Vector3;
 /// Suffixes of a module's six parameters, in Δg order (Eq. 4.2b).
 pub const MODULE_SUFFIXES: [&str; 6] = ["dx", "dy", "dz", "dp", "dr", "ds"];
 /// Names of the base's six parameters (position, then PRY).
-pub const BASE_NAMES: [&str; 6] = ["base.x", "base.y", "base.z", "base.pitch", "base.roll", "base.yaw"];
+pub const BASE_NAMES: [&str; 6] = [
+    "base.x",
+    "base.y",
+    "base.z",
+    "base.pitch",
+    "base.roll",
+    "base.yaw",
+];
 
 /// The full error set: six per module (listed order) and six for the base.
 #[derive(Debug, Clone, PartialEq)]
@@ -54,7 +61,12 @@ impl ModelErrors {
             out.extend(BASE_NAMES.iter().zip(self.base).map(|(n, v)| (n.to_string(), v)));
         }
         for (i, e) in self.modules.iter().enumerate() {
-            out.extend(MODULE_SUFFIXES.iter().zip(e).map(|(s, v)| (format!("m{}.{s}", i + 1), *v)));
+            out.extend(
+                MODULE_SUFFIXES
+                    .iter()
+                    .zip(e)
+                    .map(|(s, v)| (format!("m{}.{s}", i + 1), *v)),
+            );
         }
         out
     }
@@ -195,7 +207,8 @@ mod tests {
 
     #[test]
     fn names_patterns_and_round_trip() {
-        let layout = ParameterLayout::new(3, true, &["m3.*".into(), "*.dz".into(), "base.yaw".into()]).unwrap();
+        let layout =
+            ParameterLayout::new(3, true, &["m3.*".into(), "*.dz".into(), "base.yaw".into()]).unwrap();
         let names: Vec<String> = layout.parameters().into_iter().map(|p| p.name).collect();
         assert_eq!(names.len(), 6 + 18 - 6 - 2 - 1);
         assert!(names.contains(&"base.x".to_string()) && !names.contains(&"base.yaw".to_string()));

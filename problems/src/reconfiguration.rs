@@ -29,7 +29,9 @@ impl PathMatrix {
     pub fn new(rows: Vec<Vec<i64>>, modules: usize) -> Result<PathMatrix, PathMatrixError> {
         let n = rows.len();
         if n != modules {
-            return Err(PathMatrixError(format!("has {n} rows but the robot has {modules} modules")));
+            return Err(PathMatrixError(format!(
+                "has {n} rows but the robot has {modules} modules"
+            )));
         }
         let mut bits = Vec::with_capacity(n);
         for (i, row) in rows.iter().enumerate() {
@@ -43,7 +45,11 @@ impl PathMatrix {
             let mut out = Vec::with_capacity(n);
             for (j, &v) in row.iter().enumerate() {
                 if v != 0 && v != 1 {
-                    return Err(PathMatrixError(format!("entry ({}, {}) is {v}, not 0 or 1", i + 1, j + 1)));
+                    return Err(PathMatrixError(format!(
+                        "entry ({}, {}) is {v}, not 0 or 1",
+                        i + 1,
+                        j + 1
+                    )));
                 }
                 out.push(v as u8);
             }

@@ -112,7 +112,10 @@ impl Robot {
 
     /// Limits of every joint variable, in q order.
     pub fn variable_limits(&self) -> Vec<[f64; 2]> {
-        self.modules.iter().flat_map(|m| m.limits.iter().copied()).collect()
+        self.modules
+            .iter()
+            .flat_map(|m| m.limits.iter().copied())
+            .collect()
     }
 
     /// Module indices (0-based, listed order) in chain order from the base: the

@@ -97,7 +97,11 @@ pub fn skew(v: &Vector3<f64>) -> Matrix3<f64> {
 /// vect(A) of Eq. 4.20: the vector of the skew-symmetric part ½(A − Aᵀ), so that
 /// vect(ṽ) = v exactly and, for A = R_m R_nᵀ − I with small errors, Δβ ≈ vect(A).
 pub fn vect(a: &Matrix3<f64>) -> Vector3<f64> {
-    0.5 * Vector3::new(a[(2, 1)] - a[(1, 2)], a[(0, 2)] - a[(2, 0)], a[(1, 0)] - a[(0, 1)])
+    0.5 * Vector3::new(
+        a[(2, 1)] - a[(1, 2)],
+        a[(0, 2)] - a[(2, 0)],
+        a[(1, 0)] - a[(0, 1)],
+    )
 }
 
 /// Rotation angle of a rotation matrix, in [0, π].
@@ -217,7 +221,10 @@ mod tests {
                         [wrap_deg(tx), wrap_deg(ty), wrap_deg(tz)]
                     };
                     for k in 0..3 {
-                        assert!((got[k] - expected[k]).abs() < 1e-9, "({tx},{ty},{tz}) -> {got:?}, expected {expected:?}");
+                        assert!(
+                            (got[k] - expected[k]).abs() < 1e-9,
+                            "({tx},{ty},{tz}) -> {got:?}, expected {expected:?}"
+                        );
                     }
                     assert!((pry_matrix(&deg(got)) - r).norm() < 1e-12);
                 }

@@ -113,7 +113,11 @@ pub fn measure(
             rotation: exp_so3(&gaussian3(rng, noise.rotation)) * tip.rotation,
         },
         MeasurementKind::ThreePoint => {
-            let target = truth.target.as_ref().map(|t| t.points).unwrap_or([Vector3::zeros(); 3]);
+            let target = truth
+                .target
+                .as_ref()
+                .map(|t| t.points)
+                .unwrap_or([Vector3::zeros(); 3]);
             let mut centres = [Vector3::zeros(); 3];
             for (c, t) in centres.iter_mut().zip(target.iter()) {
                 *c = tip.position + tip.rotation * t + gaussian3(rng, noise.position);
@@ -135,7 +139,11 @@ pub fn measure(
 
 /// Simulate a calibration case for `nominal`. With `errors = None` they are drawn
 /// from N(0, σ²); given errors (e.g. Table 6.3) are used as they are.
-pub fn simulate(nominal: &Robot, errors: Option<ModelErrors>, spec: &SimulationSpec) -> Result<Simulation, String> {
+pub fn simulate(
+    nominal: &Robot,
+    errors: Option<ModelErrors>,
+    spec: &SimulationSpec,
+) -> Result<Simulation, String> {
     if spec.kind == MeasurementKind::ThreePoint && nominal.target.is_none() {
         return Err("three-point measurements need a [target] in the robot file".into());
     }
@@ -158,7 +166,9 @@ pub fn simulate(nominal: &Robot, errors: Option<ModelErrors>, spec: &SimulationS
     let draw = |count: usize, name: &str, rng: &mut ChaCha8Rng| Dataset {
         kind: spec.kind,
         name: name.to_string(),
-        measurements: (0..count).map(|_| measure(&truth, &chain, spec.kind, spec.noise, rng)).collect(),
+        measurements: (0..count)
+            .map(|_| measure(&truth, &chain, spec.kind, spec.noise, rng))
+            .collect(),
     };
     let data = draw(spec.poses, "data.csv", &mut rng);
     let validation = draw(spec.validation_poses, "validation.csv", &mut rng);

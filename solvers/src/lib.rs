@@ -16,6 +16,8 @@ pub mod backend;
 pub mod bounds;
 pub mod error;
 pub mod evaluation;
+pub mod identifiability;
+pub mod linalg;
 pub mod options;
 pub mod problem;
 pub mod record;

@@ -54,7 +54,9 @@ fn non_negative(value: f64, option: &str) -> Result<f64, CliError> {
     if value.is_finite() && value >= 0.0 {
         Ok(value)
     } else {
-        Err(CliError::Usage(format!("{option}: {value} must be a finite number >= 0")))
+        Err(CliError::Usage(format!(
+            "{option}: {value} must be a finite number >= 0"
+        )))
     }
 }
 
@@ -82,7 +84,11 @@ pub fn run(args: &SimulateArgs) -> Result<(), CliError> {
             }
             Some(builtin::table_6_3_errors())
         }
-        Some(other) => return Err(CliError::Usage(format!("--errors: unknown error set '{other}' (known: table6.3)"))),
+        Some(other) => {
+            return Err(CliError::Usage(format!(
+                "--errors: unknown error set '{other}' (known: table6.3)"
+            )))
+        }
     };
     let spec = SimulationSpec {
         kind,
@@ -117,14 +123,23 @@ pub fn run(args: &SimulateArgs) -> Result<(), CliError> {
             kind.as_str(),
             spec.poses,
             spec.seed,
-            args.errors.as_deref().map(|e| format!(" --errors {e}")).unwrap_or_default()
+            args.errors
+                .as_deref()
+                .map(|e| format!(" --errors {e}"))
+                .unwrap_or_default()
         ),
         version: VERSION.into(),
     });
     ensure_dir(&args.out)?;
     let mut outputs = Outputs::new();
-    outputs.add(args.out.join("data.csv"), measurements_csv::write(&sim.data, &robot));
-    outputs.add(args.out.join("validation.csv"), measurements_csv::write(&sim.validation, &robot));
+    outputs.add(
+        args.out.join("data.csv"),
+        measurements_csv::write(&sim.data, &robot),
+    );
+    outputs.add(
+        args.out.join("validation.csv"),
+        measurements_csv::write(&sim.validation, &robot),
+    );
     outputs.add(args.out.join("truth.toml"), robot_toml::write(&truth));
     outputs.commit()?;
     println!(

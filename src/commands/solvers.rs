@@ -20,7 +20,11 @@ pub fn run(args: &SolversArgs) -> Result<(), CliError> {
         return Ok(());
     }
     for solver in &all {
-        let options: Vec<String> = solver.options.iter().map(|o| format!("{}={}", o.name, o.default)).collect();
+        let options: Vec<String> = solver
+            .options
+            .iter()
+            .map(|o| format!("{}={}", o.name, o.default))
+            .collect();
         println!("{:<12} {}  [{}]", solver.name, solver.summary, options.join(" "));
     }
     Ok(())

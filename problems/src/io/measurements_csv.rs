@@ -13,7 +13,9 @@ use std::collections::HashMap;
 /// Rotations in pose files must be orthonormal within this (max |RᵀR − I| entry).
 pub const ORTHONORMAL_TOLERANCE: f64 = 1e-6;
 
-const POSE_COLUMNS: [&str; 12] = ["x", "y", "z", "r11", "r12", "r13", "r21", "r22", "r23", "r31", "r32", "r33"];
+const POSE_COLUMNS: [&str; 12] = [
+    "x", "y", "z", "r11", "r12", "r13", "r21", "r22", "r23", "r31", "r32", "r33",
+];
 const THREE_POINT_COLUMNS: [&str; 9] = ["p1x", "p1y", "p1z", "p2x", "p2y", "p2z", "p3x", "p3y", "p3z"];
 
 fn joint_columns(prefix: &str, k: usize) -> Vec<String> {
@@ -73,7 +75,12 @@ pub fn parse(text: &str, name: &str, robot: &Robot) -> Result<Dataset, InputErro
         .map_err(|e| InputError::at(name, 1, None, format!("cannot read the header: {e}")))?
         .clone();
     if header_record.iter().all(|h| h.is_empty()) {
-        return Err(InputError::at(name, 1, None, "empty file: a header row is required"));
+        return Err(InputError::at(
+            name,
+            1,
+            None,
+            "empty file: a header row is required",
+        ));
     }
     let mut header = HashMap::new();
     for (i, h) in header_record.iter().enumerate() {
@@ -83,14 +90,21 @@ pub fn parse(text: &str, name: &str, robot: &Robot) -> Result<Dataset, InputErro
     }
     let kind = detect_kind(&header, name)?;
     let k = robot.num_joint_variables();
-    let prefix = if kind == MeasurementKind::Distance { "a_" } else { "" };
+    let prefix = if kind == MeasurementKind::Distance {
+        "a_"
+    } else {
+        ""
+    };
     let extra_joint = format!("{prefix}q{}", k + 1);
     if header.contains_key(&extra_joint) {
         return Err(InputError::at(
             name,
             1,
             Some(&extra_joint),
-            format!("the robot '{}' has {k} joint variables, the file has more", robot.name),
+            format!(
+                "the robot '{}' has {k} joint variables, the file has more",
+                robot.name
+            ),
         ));
     }
     let wanted = columns(kind, k);
@@ -102,7 +116,11 @@ pub fn parse(text: &str, name: &str, robot: &Robot) -> Result<Dataset, InputErro
                     name,
                     1,
                     Some(c),
-                    format!("missing column for a {} file of robot '{}' ({k} joint variables)", kind.as_str(), robot.name),
+                    format!(
+                        "missing column for a {} file of robot '{}' ({k} joint variables)",
+                        kind.as_str(),
+                        robot.name
+                    ),
                 )
             })
         })
@@ -143,30 +161,55 @@ pub fn parse(text: &str, name: &str, robot: &Robot) -> Result<Dataset, InputErro
                 .parse()
                 .map_err(|_| InputError::at(name, line, Some(column), format!("'{text}' is not a number")))?;
             if !v.is_finite() {
-                return Err(InputError::at(name, line, Some(column), format!("'{text}' is not finite")));
+                return Err(InputError::at(
+                    name,
+                    line,
+                    Some(column),
+                    format!("'{text}' is not finite"),
+                ));
             }
             values.push(v);
         }
-        let (q, rest) = values.split_at(if kind == MeasurementKind::Distance { 2 * k } else { k });
+        let (q, rest) = values.split_at(if kind == MeasurementKind::Distance {
+            2 * k
+        } else {
+            k
+        });
         let v3 = |s: &[f64]| Vector3::new(s[0], s[1], s[2]);
         let (q, observation) = match kind {
             MeasurementKind::Position => (to_internal(q), Observation::Position(v3(rest))),
             MeasurementKind::Pose => {
                 let rotation = Matrix3::from_row_slice(&rest[3..12]);
                 check_rotation(&rotation).map_err(|m| InputError::at(name, line, Some("r11..r33"), m))?;
-                (to_internal(q), Observation::Pose { position: v3(rest), rotation })
+                (
+                    to_internal(q),
+                    Observation::Pose {
+                        position: v3(rest),
+                        rotation,
+                    },
+                )
             }
             MeasurementKind::ThreePoint => {
                 let points = [v3(&rest[0..3]), v3(&rest[3..6]), v3(&rest[6..9])];
                 if collinear(&points) {
-                    return Err(InputError::at(name, line, Some("p1x..p3z"), "the three target points are collinear"));
+                    return Err(InputError::at(
+                        name,
+                        line,
+                        Some("p1x..p3z"),
+                        "the three target points are collinear",
+                    ));
                 }
                 (to_internal(q), Observation::ThreePoint(points))
             }
             MeasurementKind::Distance => {
                 let distance = rest[0];
                 if distance <= 0.0 {
-                    return Err(InputError::at(name, line, Some("d"), format!("distance {distance} is not positive")));
+                    return Err(InputError::at(
+                        name,
+                        line,
+                        Some("d"),
+                        format!("distance {distance} is not positive"),
+                    ));
                 }
                 let (a, b) = q.split_at(k);
                 (
@@ -181,7 +224,10 @@ pub fn parse(text: &str, name: &str, robot: &Robot) -> Result<Dataset, InputErro
         measurements.push(Measurement { line, q, observation });
     }
     if measurements.is_empty() {
-        return Err(InputError::file(name, "no measurements: the file has a header but no rows"));
+        return Err(InputError::file(
+            name,
+            "no measurements: the file has a header but no rows",
+        ));
     }
     Ok(Dataset {
         kind,

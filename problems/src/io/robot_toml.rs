@@ -106,7 +106,10 @@ pub fn parse(text: &str, file: &str) -> Result<Robot, InputError> {
     })?;
     let check = Checker { text, file };
     if parsed.module.is_empty() {
-        return Err(InputError::file(file, "no [[module]]: a robot needs at least one module"));
+        return Err(InputError::file(
+            file,
+            "no [[module]]: a robot needs at least one module",
+        ));
     }
     let base = Base {
         position: Vector3::from(check.finite(&parsed.base.position, "base.position")?),
@@ -169,7 +172,11 @@ pub fn parse(text: &str, file: &str) -> Result<Robot, InputError> {
             }
             let points = p.map(Vector3::from);
             if collinear(&points) {
-                return Err(check.error(t.points.span(), "target.points", "the three target points are collinear"));
+                return Err(check.error(
+                    t.points.span(),
+                    "target.points",
+                    "the three target points are collinear",
+                ));
             }
             Some(Target { points })
         }
@@ -177,8 +184,13 @@ pub fn parse(text: &str, file: &str) -> Result<Robot, InputError> {
     let reconfiguration = match &parsed.reconfiguration {
         None => None,
         Some(r) => Some(
-            PathMatrix::new(r.path_matrix.get_ref().clone(), modules.len())
-                .map_err(|e| check.error(r.path_matrix.span(), "reconfiguration.path_matrix", format!("path matrix {e}")))?,
+            PathMatrix::new(r.path_matrix.get_ref().clone(), modules.len()).map_err(|e| {
+                check.error(
+                    r.path_matrix.span(),
+                    "reconfiguration.path_matrix",
+                    format!("path matrix {e}"),
+                )
+            })?,
         ),
     };
     let calibration = parsed.calibration.map(|c| CalibrationInfo {

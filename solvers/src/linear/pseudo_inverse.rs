@@ -9,6 +9,7 @@
 //! rank-deficient case, where neither inverse exists, with the minimum-norm
 //! least-squares solution.
 
+use crate::linalg::{svd, Svd};
 use crate::problem::{Matrix, Vector};
 
 /// Δg = J⁺ΔX and what the decomposition says about J.
@@ -39,7 +40,7 @@ pub struct PseudoInverseSolution {
 /// (JᵀJ)⁻¹JᵀΔX; where J has full row rank it is Eq. 4.26's Jᵀ(JJᵀ)⁻¹ΔX, with
 /// J Δg = ΔX.
 ///
-/// The SVD is one-sided Jacobi (see `jacobi_svd` in the source for why not
+/// The SVD is one-sided Jacobi ([`crate::linalg::svd`], which says why not
 /// nalgebra's), on J scaled by a power of two near its largest entry (exact in
 /// floating point) so that huge or tiny entries neither overflow nor underflow; the
 /// singular values are reported for the unscaled J.
@@ -78,15 +79,12 @@ pub fn pseudo_inverse_solve(j: &Matrix, dx: &Vector, rank_tolerance: f64) -> Pse
         };
     }
     let scale = 2f64.powi(largest.log2().floor() as i32);
-    let scaled = j / scale;
-    // One-sided Jacobi works on the columns of a tall matrix: for a wide J decompose
-    // Jᵀ = U Σ Vᵀ, so that J = V Σ Uᵀ.
-    let decomposition = if j.nrows() >= n {
-        jacobi_svd(scaled)
-    } else {
-        jacobi_svd(scaled.transpose()).map(|(u, sigma, v)| (v, sigma, u))
-    };
-    let Some((u, sigma, v)) = decomposition else {
+    let Some(Svd {
+        u,
+        singular_values: sigma,
+        v,
+    }) = svd(j / scale)
+    else {
         return PseudoInverseSolution {
             delta: Vector::from_element(n, f64::NAN),
             rank: 0,
@@ -113,77 +111,5 @@ pub fn pseudo_inverse_solve(j: &Matrix, dx: &Vector, rank_tolerance: f64) -> Pse
         rank,
         singular_values: sigma.iter().map(|s| s * scale).collect(),
         condition_number_jtj,
-    }
-}
-
-/// Thin SVD A = U diag(σ) Vᵀ of a tall A (m ≥ n) by one-sided Jacobi (Hestenes 1958;
-/// Demmel & Veselić 1992, who show it is accurate to high relative precision): plane
-/// rotations applied to the columns of A make them mutually orthogonal; their norms
-/// are then the singular values. Returns (U m×n, σ descending, V n×n), or `None` if
-/// it has not converged in [`MAX_SWEEPS`] sweeps or A is not finite.
-///
-/// Used instead of nalgebra's bidiagonal SVD, which loses accuracy on matrices with a
-/// small non-zero singular value (nalgebra issue #1172, PR #1590: on a 4×3 matrix
-/// with σ_min ≈ 5e-14 its U Σ Vᵀ differed from the matrix by 9e-3) — the very case
-/// of a nearly rank-deficient calibration Jacobian.
-fn jacobi_svd(mut a: Matrix) -> Option<(Matrix, Vec<f64>, Matrix)> {
-    if a.iter().any(|x| !x.is_finite()) {
-        return None;
-    }
-    let n = a.ncols();
-    let mut v = Matrix::identity(n, n);
-    let mut converged = false;
-    for _ in 0..MAX_SWEEPS {
-        let mut rotated = false;
-        for p in 0..n {
-            for q in p + 1..n {
-                let alpha = a.column(p).norm_squared();
-                let beta = a.column(q).norm_squared();
-                let gamma = a.column(p).dot(&a.column(q));
-                if gamma.abs() <= f64::EPSILON * (alpha * beta).sqrt() {
-                    continue;
-                }
-                rotated = true;
-                // The rotation that zeroes the (p, q) entry of AᵀA (Golub & Van Loan §8.5).
-                let zeta = (beta - alpha) / (2.0 * gamma);
-                let t = zeta.signum() / (zeta.abs() + zeta.hypot(1.0));
-                let c = 1.0 / (1.0 + t * t).sqrt();
-                let s = c * t;
-                rotate_columns(&mut a, p, q, c, s);
-                rotate_columns(&mut v, p, q, c, s);
-            }
-        }
-        if !rotated {
-            converged = true;
-            break;
-        }
-    }
-    if !converged {
-        return None;
-    }
-    let norms: Vec<f64> = a.column_iter().map(|c| c.norm()).collect();
-    let mut order: Vec<usize> = (0..n).collect();
-    order.sort_by(|&i, &k| norms[k].total_cmp(&norms[i]));
-    let mut u = Matrix::zeros(a.nrows(), n);
-    let mut v_sorted = Matrix::zeros(n, n);
-    for (to, &from) in order.iter().enumerate() {
-        if norms[from] > 0.0 {
-            u.set_column(to, &(a.column(from) / norms[from]));
-        }
-        v_sorted.set_column(to, &v.column(from));
-    }
-    Some((u, order.iter().map(|&i| norms[i]).collect(), v_sorted))
-}
-
-/// Sweeps of [`jacobi_svd`] before it gives up; it converges quadratically and needs
-/// well under 20 in double precision.
-const MAX_SWEEPS: usize = 100;
-
-/// Columns (p, q) ← (c·p − s·q, s·p + c·q).
-fn rotate_columns(m: &mut Matrix, p: usize, q: usize, c: f64, s: f64) {
-    for i in 0..m.nrows() {
-        let (x, y) = (m[(i, p)], m[(i, q)]);
-        m[(i, p)] = c * x - s * y;
-        m[(i, q)] = s * x + c * y;
     }
 }

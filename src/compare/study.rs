@@ -1,0 +1,288 @@
+//! Studies: robot × true-error level × measurement noise × number of poses ×
+//! measurement kind × trials, and the solvers compared on them.
+//!
+//! # Built-in studies (`--problem NAME`)
+//! Every built-in study simulates each trial with
+//! [`mrrcal_problems::simulate::simulate`] (thesis §6: true errors N(0, σ²) on all 6n
+//! module parameters, joint values uniform within the limits, Gaussian noise on what
+//! is measured) and holds out 50 validation poses.
+//!
+//! | study | robot | kind | poses | σ of the errors | noise (m, rad) | solvers |
+//! |---|---|---|---|---|---|---|
+//! | `mrr1` | MRR-1 (Table 6.1) | pose | 50 | 0.003 | 1e-5, 1e-5 | all |
+//! | `mrr1-position` | MRR-1 | position | 50 | 0.003 | 1e-5 | all |
+//! | `mrr1-hard` | MRR-1 | pose | 8 | 0.03 | 1e-4, 1e-4 | linear categories 1–4, then all others |
+//! | `mrr1-reconfigured` | MRR-1, Fig. 7.2(b) | pose | 50 | 0.003 | 1e-5, 1e-5 | all |
+//! | `arm6` | six-joint arm, 36 parameters | pose | 50 | 0.003 | 1e-5, 1e-5 | all |
+//!
+//! `mrr1` is the thesis's set-up (σ = 0.003, full pose, Table 6.3's scale) with the
+//! noise of a good laser tracker (10 µm, 10 µrad). MRR-1's ±180° joint ranges
+//! already take the tip's PRY angles across the quadrant limits of Eq. 4.22
+//! (§3.1.3); `mrr1-hard` keeps them, makes the errors ten times larger, the poses
+//! few (8: 48 residuals for 12 identifiable parameters) and the noise ten times
+//! larger, lists the four linear categories of Table 4.1 as separate solvers, and
+//! adds a perturbed start as wrong as the errors themselves (start levels 0 and
+//! 0.03). Every other study starts from the nominal model only.
+//!
+//! **Bounds.** The bounded back ends (`ga`, `qp`, the GA phase of `ga-lm`) get the
+//! study default `lower = −5s`, `upper = 5s`, s the largest of σ and the
+//! start-perturbation levels (at least the thesis's ±0.005), so that the box holds
+//! the truth and the starts. The thesis's ±0.005 box is 1.7σ for σ = 0.003 and
+//! excludes the truth in most trials (Table 6.3 itself has Δy₃ = 6.5e-3), which
+//! makes the bounded back ends fail by construction (`qp` did in 5 of 12 trials
+//! of `mrr1` with it); a ±5σ box holds all 18 N(0, σ²) errors with probability
+//! 1 − 1e-5. `--opt` and spec options override it.
+//!
+//! # User files
+//! `--robot/--data [--validation] [--truth]` is one instance. Deterministic solvers
+//! give the same run on it every time, so `--trials` defaults to 1 there; with
+//! `--trials N` each trial re-seeds the stochastic back ends and the start
+//! perturbation (the data stay the same), which measures the solvers' own
+//! randomness. Without `--truth` there is no oracle: the success reference is the
+//! best validation error any run reached, and f_ref of the cost targets the lowest
+//! final cost. Without `--validation` the identification data stand in for it (the
+//! report says so).
+//!
+//! # Seeds
+//! Trial t's seed is [`derive_seed`]`(seed, t)`; it seeds the simulation. The start
+//! perturbation of trial t draws z ~ N(0, I) from `derive_seed(trial seed, 1)` and
+//! starts level ℓ at x0 = ℓ·z (the same direction at every level); the back ends get
+//! `derive_seed(trial seed, 2)`. All solvers see the same instance, start and seed.
+
+use crate::cli::ModelArgs;
+use crate::compare::solvers::{DefaultOption, SolverSpec};
+use mrrcal_problems::builtin;
+use mrrcal_problems::measurement::{Dataset, MeasurementKind};
+use mrrcal_problems::robot::Robot;
+use mrrcal_problems::simulate::Noise;
+use mrrcal_solvers::bounds::BoundOptions;
+
+/// Names of the built-in studies.
+pub const BUILTIN_STUDIES: &[&str] = &["mrr1", "mrr1-position", "mrr1-hard", "mrr1-reconfigured", "arm6"];
+
+/// Validation poses of every built-in study's trials.
+pub const VALIDATION_POSES: usize = 50;
+
+/// Back ends in the default `--solvers` list.
+pub const DEFAULT_SOLVERS: &[&str] = &["linear", "lm", "nelder-mead", "ga", "ga-lm", "qp"];
+
+/// How a simulated study's instances are drawn.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SimulationDesign {
+    /// Measurement kind.
+    pub kind: MeasurementKind,
+    /// Identification poses per trial.
+    pub poses: usize,
+    /// Validation poses per trial.
+    pub validation_poses: usize,
+    /// σ of the true errors (m, rad).
+    pub error_sigma: f64,
+    /// Measurement noise.
+    pub noise: Noise,
+    /// Whether the base gets true errors (and is identified).
+    pub base_errors: bool,
+}
+
+/// A user's single instance.
+#[derive(Debug, Clone)]
+pub struct FileInstance {
+    /// Identification data.
+    pub data: Dataset,
+    /// Validation data, if given.
+    pub validation: Option<Dataset>,
+    /// The true robot, if given.
+    pub truth: Option<Robot>,
+    /// Measurement noise assumed for the identifiability analysis.
+    pub noise: Noise,
+}
+
+/// Where a study's instances come from.
+#[derive(Debug, Clone)]
+pub enum Source {
+    /// Simulated per trial.
+    Simulated(SimulationDesign),
+    /// One instance from files.
+    Files(Box<FileInstance>),
+}
+
+/// A study, resolved from `--problem` or files and the command line.
+#[derive(Debug, Clone)]
+pub struct Study {
+    /// Study name (`mrr1`, or `files` for user files).
+    pub name: String,
+    /// One sentence on what the study is for.
+    pub description: String,
+    /// The nominal robot (the model being corrected).
+    pub robot: Robot,
+    /// Where the instances come from.
+    pub source: Source,
+    /// The calibration model options.
+    pub model: ModelArgs,
+    /// Trials.
+    pub trials: usize,
+    /// Master seed.
+    pub seed: u64,
+    /// Start-perturbation levels (σ of x0 per parameter; 0 = the nominal start).
+    pub start_perturbation: Vec<f64>,
+    /// The solver entries.
+    pub solvers: Vec<SolverSpec>,
+}
+
+impl Study {
+    /// The measurement noise of the study (assumed, for files).
+    pub fn noise(&self) -> Noise {
+        match &self.source {
+            Source::Simulated(d) => d.noise,
+            Source::Files(f) => f.noise,
+        }
+    }
+}
+
+/// A built-in study's definition, before command-line overrides.
+#[derive(Debug, Clone)]
+pub struct BuiltinStudy {
+    /// Name.
+    pub name: &'static str,
+    /// What it is for.
+    pub description: &'static str,
+    /// Nominal robot.
+    pub robot: Robot,
+    /// Instance design.
+    pub design: SimulationDesign,
+    /// Default solver specs.
+    pub solvers: Vec<String>,
+    /// Default start-perturbation levels.
+    pub start_perturbation: Vec<f64>,
+}
+
+/// The built-in study `name`.
+pub fn builtin_study(name: &str) -> Option<BuiltinStudy> {
+    let design = |kind, poses, error_sigma, noise: f64| SimulationDesign {
+        kind,
+        poses,
+        validation_poses: VALIDATION_POSES,
+        error_sigma,
+        // The rotation noise is used by pose data only (and kept for a --kind override).
+        noise: Noise {
+            position: noise,
+            rotation: noise,
+        },
+        base_errors: false,
+    };
+    let all: Vec<String> = DEFAULT_SOLVERS.iter().map(|s| s.to_string()).collect();
+    let study = |name, description, robot, design| BuiltinStudy {
+        name,
+        description,
+        robot,
+        design,
+        solvers: all.clone(),
+        start_perturbation: vec![0.0],
+    };
+    Some(match name {
+        "mrr1" => study(
+            "mrr1",
+            "MRR-1 with the thesis's error level (σ = 0.003), full-pose measurements from a good tracker",
+            builtin::mrr1(),
+            design(MeasurementKind::Pose, 50, 0.003, 1e-5),
+        ),
+        "mrr1-position" => study(
+            "mrr1-position",
+            "MRR-1, position-only measurements (partial-pose calibration, thesis §4.1.2)",
+            builtin::mrr1(),
+            design(MeasurementKind::Position, 50, 0.003, 1e-5),
+        ),
+        "mrr1-hard" => BuiltinStudy {
+            solvers: ["linear:category=1", "linear:category=2", "linear:category=3", "linear:category=4"]
+                .iter()
+                .map(|s| s.to_string())
+                .chain(DEFAULT_SOLVERS.iter().filter(|s| **s != "linear").map(|s| s.to_string()))
+                .collect(),
+            start_perturbation: vec![0.0, 0.03],
+            ..study(
+                "mrr1-hard",
+                "MRR-1 with errors ten times the thesis's, 8 poses, noise 1e-4, joint ranges across the PRY quadrant limits",
+                builtin::mrr1(),
+                design(MeasurementKind::Pose, 8, 0.03, 1e-4),
+            )
+        },
+        "mrr1-reconfigured" => study(
+            "mrr1-reconfigured",
+            "MRR-1 reassembled as in Fig. 7.2(b) (path matrix Eq. 7.4), full pose",
+            builtin::mrr1_reconfigured(),
+            design(MeasurementKind::Pose, 50, 0.003, 1e-5),
+        ),
+        "arm6" => study(
+            "arm6",
+            "a six-joint industrial-size arm, 36 error parameters, full pose",
+            builtin::arm6(),
+            design(MeasurementKind::Pose, 50, 0.003, 1e-5),
+        ),
+        _ => return None,
+    })
+}
+
+/// The study's default options for the bounded back ends: ±max(5·`scale`, 0.005),
+/// `scale` the largest of the error σ and the start-perturbation levels, so that the
+/// box holds the truth and the starts.
+pub fn default_bounds(scale: f64) -> Vec<DefaultOption> {
+    let bound = (5.0 * scale).max(BoundOptions::THESIS_BOUND);
+    let mut out = Vec::new();
+    for (solver, lower, upper) in [
+        ("ga", "lower", "upper"),
+        ("qp", "lower", "upper"),
+        ("ga-lm", "ga.lower", "ga.upper"),
+    ] {
+        for (name, value) in [(lower, -bound), (upper, bound)] {
+            out.push(DefaultOption {
+                solver,
+                name,
+                value: format!("{value}"),
+            });
+        }
+    }
+    out
+}
+
+/// SplitMix64's finaliser (Steele, Lea & Flood, "Fast splittable pseudorandom
+/// number generators", OOPSLA 2014): a bijective 64-bit mix.
+fn splitmix64(mut z: u64) -> u64 {
+    z = z.wrapping_add(0x9E37_79B9_7F4A_7C15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+/// The seed of stream `stream` of `parent` (trial seeds, start and solver streams).
+pub fn derive_seed(parent: u64, stream: u64) -> u64 {
+    splitmix64(parent ^ splitmix64(stream))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn derived_seeds_are_distinct_and_fixed() {
+        let seeds: Vec<u64> = (0..100).map(|t| derive_seed(1, t)).collect();
+        let mut unique = seeds.clone();
+        unique.sort_unstable();
+        unique.dedup();
+        assert_eq!(unique.len(), seeds.len());
+        // SplitMix64 of 0 is a published test value (the first output of a
+        // SplitMix64 generator seeded with 0).
+        assert_eq!(splitmix64(0), 0xE220_A839_7B1D_CDAF);
+    }
+
+    #[test]
+    fn every_builtin_study_is_defined() {
+        for name in BUILTIN_STUDIES {
+            let s = builtin_study(name).unwrap();
+            assert_eq!(s.name, *name);
+        }
+        assert!(builtin_study("nope").is_none());
+        let bounds = default_bounds(0.003);
+        assert!(bounds
+            .iter()
+            .any(|d| d.solver == "ga-lm" && d.name == "ga.upper" && d.value == "0.015"));
+    }
+}

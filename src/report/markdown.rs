@@ -1,0 +1,496 @@
+//! The Markdown report (GitHub-flavoured), rendered from the run records only:
+//! run card, solver options as used, per start level a summary table and an
+//! accuracy table, the plots, the identifiability of trial 0, the per-run CSV, and
+//! the definitions the numbers follow.
+
+use super::{Report, ReportFiles};
+use crate::compare::aggregate::{quantiles, Quantiles, GAP_TARGETS};
+use crate::compare::metrics::{validation_or_data, Outcome, ReferenceSource, SolverSummary};
+use crate::compare::Comparison;
+use std::fmt::Write;
+
+/// A number in three significant digits (`1.76e-5`), `∞`, `0`, or `–` for NaN.
+pub fn sci(v: f64) -> String {
+    if v.is_nan() {
+        "–".into()
+    } else if v.is_infinite() {
+        if v > 0.0 { "∞" } else { "−∞" }.into()
+    } else if v == 0.0 {
+        "0".into()
+    } else {
+        format!("{v:.2e}")
+    }
+}
+
+/// `median [p10, p90]`.
+fn spread(q: &Quantiles) -> String {
+    format!("{} [{}, {}]", sci(q.median), sci(q.p10), sci(q.p90))
+}
+
+/// A count: whole numbers as such, halves (medians of even counts) with one decimal.
+fn count(v: f64) -> String {
+    if v.is_infinite() {
+        "∞".into()
+    } else if v.is_nan() {
+        "–".into()
+    } else if v.fract() == 0.0 {
+        format!("{v:.0}")
+    } else {
+        format!("{v:.1}")
+    }
+}
+
+/// Seconds as milliseconds below one second.
+fn seconds(v: f64) -> String {
+    if !v.is_finite() {
+        sci(v)
+    } else if v < 1.0 {
+        format!("{:.1} ms", v * 1e3)
+    } else {
+        format!("{v:.2} s")
+    }
+}
+
+/// What start level `level` is, in words.
+pub fn level_title(level: f64) -> String {
+    if level == 0.0 {
+        "nominal start (Δg = 0)".into()
+    } else {
+        format!("perturbed start, x0 ~ N(0, {level}²) per parameter")
+    }
+}
+
+fn counts<K: Copy>(items: impl IntoIterator<Item = (K, usize)>, name: impl Fn(K) -> &'static str) -> String {
+    let parts: Vec<String> = items
+        .into_iter()
+        .filter(|(_, n)| *n > 0)
+        .map(|(k, n)| format!("{} {n}", name(k)))
+        .collect();
+    if parts.is_empty() {
+        "–".into()
+    } else {
+        parts.join(", ")
+    }
+}
+
+fn row(out: &mut String, cells: &[String]) {
+    let _ = writeln!(out, "| {} |", cells.join(" | "));
+}
+
+fn header(out: &mut String, cells: &[&str]) {
+    row(out, &cells.iter().map(|s| s.to_string()).collect::<Vec<_>>());
+    row(out, &cells.iter().map(|_| "---".to_string()).collect::<Vec<_>>());
+}
+
+/// Which optional columns the comparison has.
+struct Columns {
+    orientation: bool,
+    parameters: bool,
+    timing: bool,
+}
+
+fn columns(report: &Report, summaries: &[SolverSummary]) -> Columns {
+    Columns {
+        orientation: summaries.iter().any(|s| s.validation_orientation.is_some()),
+        parameters: summaries.iter().any(|s| s.parameter_error.is_some()),
+        timing: report.timing,
+    }
+}
+
+fn summary_table(out: &mut String, c: &Comparison, summaries: &[SolverSummary], cols: &Columns) {
+    let mut head = vec!["solver", "success", "aRT (evals)", "evals", "Jacobians"];
+    if cols.timing {
+        head.push("time");
+    }
+    head.push("val. RMS position (m)");
+    if cols.orientation {
+        head.push("val. RMS orientation (rad)");
+    }
+    if cols.parameters {
+        head.push("identifiable param. error");
+    }
+    head.extend(["terminations", "failures"]);
+    header(out, &head);
+    for (spec, s) in c.solvers.iter().zip(summaries) {
+        let mut cells = vec![
+            format!("`{}`", spec.label),
+            format!("{}/{}", s.successes, s.runs),
+            count(s.art.round()),
+            count(s.residual_evaluations.median),
+            count(s.jacobian_evaluations.median),
+        ];
+        if cols.timing {
+            cells.push(seconds(s.seconds.median));
+        }
+        cells.push(spread(&s.validation_position));
+        if cols.orientation {
+            cells.push(s.validation_orientation.as_ref().map_or("–".into(), spread));
+        }
+        if cols.parameters {
+            cells.push(s.parameter_error.as_ref().map_or("–".into(), |p| spread(&p[0])));
+        }
+        cells.push(counts(s.terminations.iter().map(|(k, v)| (*k, *v)), |k| {
+            k.as_str()
+        }));
+        cells.push(counts(
+            Outcome::ALL
+                .iter()
+                .filter(|o| **o != Outcome::Success)
+                .map(|o| (*o, s.outcomes.get(o).copied().unwrap_or(0))),
+            Outcome::as_str,
+        ));
+        row(out, &cells);
+    }
+}
+
+/// `median [p10, p90]` of a count.
+fn count_spread(q: &Quantiles) -> String {
+    format!("{} [{}, {}]", count(q.median), count(q.p10), count(q.p90))
+}
+
+fn effort_table(out: &mut String, c: &Comparison, summaries: &[SolverSummary], cols: &Columns) {
+    let mut head = vec![
+        "solver",
+        "iterations",
+        "residual evaluations",
+        "Jacobian evaluations",
+    ];
+    if cols.timing {
+        head.push("time");
+    }
+    header(out, &head);
+    for (spec, s) in c.solvers.iter().zip(summaries) {
+        let mut cells = vec![
+            format!("`{}`", spec.label),
+            count_spread(&s.iterations),
+            count_spread(&s.residual_evaluations),
+            count_spread(&s.jacobian_evaluations),
+        ];
+        if cols.timing {
+            let q = &s.seconds;
+            cells.push(format!(
+                "{} [{}, {}]",
+                seconds(q.median),
+                seconds(q.p10),
+                seconds(q.p90)
+            ));
+        }
+        row(out, &cells);
+    }
+}
+
+fn targets_table(out: &mut String, c: &Comparison, level: usize) {
+    let names: Vec<String> = GAP_TARGETS.iter().map(|t| format!("{t:e}")).collect();
+    let mut head = vec!["solver"];
+    head.extend(names.iter().map(String::as_str));
+    header(out, &head);
+    for (solver, spec) in c.solvers.iter().enumerate() {
+        let mut cells = vec![format!("`{}`", spec.label)];
+        for hits in c.target_hits(level, solver) {
+            let reached: Vec<f64> = hits.iter().flatten().map(|e| *e as f64).collect();
+            cells.push(match quantiles(reached.iter().copied()) {
+                Some(q) => format!("{}/{}, {}", reached.len(), hits.len(), count(q.median)),
+                None => format!("0/{}", hits.len()),
+            });
+        }
+        row(out, &cells);
+    }
+}
+
+fn median_of(values: impl IntoIterator<Item = f64>) -> String {
+    quantiles(values).map_or("–".into(), |q| sci(q.median))
+}
+
+fn accuracy_table(
+    out: &mut String,
+    c: &Comparison,
+    level: usize,
+    summaries: &[SolverSummary],
+    cols: &Columns,
+) {
+    let mut head = vec!["model", "val. RMS pos. (m)", "val. max pos. (m)"];
+    if cols.orientation {
+        head.extend(["val. RMS rot. (rad)", "val. max rot. (rad)"]);
+    }
+    head.push("id. RMS pos. (m)");
+    if cols.orientation {
+        head.push("id. RMS rot. (rad)");
+    }
+    if cols.parameters {
+        head.extend(["param. error, lengths (m)", "param. error, angles (rad)"]);
+    }
+    head.push("‖Δg‖");
+    header(out, &head);
+    // The start: the same for every solver of a trial; read from any run with a result.
+    let starts: Vec<&crate::calibration_run::CalibrationRun> = (0..c.trials)
+        .filter_map(|t| {
+            c.runs
+                .iter()
+                .filter(|r| r.level == level && r.trial == t)
+                .find_map(|r| r.run.as_ref())
+        })
+        .collect();
+    let orient = |v: Option<f64>| v.unwrap_or(f64::NAN);
+    let mut start = vec![
+        "start (before)".to_string(),
+        median_of(starts.iter().map(|r| validation_or_data(r).before.rms_position)),
+        median_of(starts.iter().map(|r| validation_or_data(r).before.max_position)),
+    ];
+    if cols.orientation {
+        start.push(median_of(
+            starts
+                .iter()
+                .map(|r| orient(validation_or_data(r).before.rms_orientation)),
+        ));
+        start.push(median_of(
+            starts
+                .iter()
+                .map(|r| orient(validation_or_data(r).before.max_orientation)),
+        ));
+    }
+    start.push(median_of(starts.iter().map(|r| r.data.before.rms_position)));
+    if cols.orientation {
+        start.push(median_of(
+            starts.iter().map(|r| orient(r.data.before.rms_orientation)),
+        ));
+    }
+    if cols.parameters {
+        start.extend(["–".to_string(), "–".to_string()]);
+    }
+    start.push("–".to_string());
+    row(out, &start);
+    let oracles: Vec<_> = c.references.iter().filter_map(|r| r.oracle).collect();
+    if !oracles.is_empty() {
+        let mut cells = vec![
+            "truth (oracle)".to_string(),
+            median_of(oracles.iter().map(|(_, v)| v.rms_position)),
+            median_of(oracles.iter().map(|(_, v)| v.max_position)),
+        ];
+        if cols.orientation {
+            cells.push(median_of(oracles.iter().map(|(_, v)| orient(v.rms_orientation))));
+            cells.push(median_of(oracles.iter().map(|(_, v)| orient(v.max_orientation))));
+        }
+        cells.push(median_of(oracles.iter().map(|(d, _)| d.rms_position)));
+        if cols.orientation {
+            cells.push(median_of(oracles.iter().map(|(d, _)| orient(d.rms_orientation))));
+        }
+        if cols.parameters {
+            cells.extend(["0".to_string(), "0".to_string()]);
+        }
+        cells.push(median_of(c.references.iter().filter_map(|r| r.truth_norm)));
+        row(out, &cells);
+    }
+    for (spec, s) in c.solvers.iter().zip(summaries) {
+        let m = |q: &Option<Quantiles>| q.as_ref().map_or("–".into(), |q| sci(q.median));
+        let mut cells = vec![
+            format!("`{}`", spec.label),
+            sci(s.validation_position.median),
+            sci(s.validation_max_position.median),
+        ];
+        if cols.orientation {
+            cells.push(m(&s.validation_orientation));
+            cells.push(m(&s.validation_max_orientation));
+        }
+        cells.push(sci(s.data_position.median));
+        if cols.orientation {
+            cells.push(m(&s.data_orientation));
+        }
+        if cols.parameters {
+            cells.push(m(&s.parameter_error.map(|p| p[1])));
+            cells.push(m(&s.parameter_error.map(|p| p[2])));
+        }
+        cells.push(sci(s.parameter_norm.median));
+        row(out, &cells);
+    }
+}
+
+/// Ratio of a solver's median ‖Δg‖ to the truth's beyond which the report points
+/// out that it drifted along unidentifiable directions.
+pub const DRIFT_RATIO: f64 = 3.0;
+
+/// A note for each solver whose successful runs have a median ‖Δg‖ above
+/// [`DRIFT_RATIO`] × the truth's: accurate on held-out poses, so equivalent models,
+/// but far along the directions the data cannot see.
+fn drift_notes(out: &mut String, c: &Comparison, level: usize) {
+    let Some(truth) = quantiles(c.references.iter().filter_map(|r| r.truth_norm)).map(|q| q.median) else {
+        return;
+    };
+    for (solver, spec) in c.solvers.iter().enumerate() {
+        let norms = c
+            .runs_of(level, solver)
+            .into_iter()
+            .filter(|r| r.outcome == Outcome::Success)
+            .filter_map(|r| r.run.as_ref())
+            .map(|r| r.record.parameters.iter().map(|v| v * v).sum::<f64>().sqrt());
+        let Some(norm) = quantiles(norms).map(|q| q.median) else {
+            continue;
+        };
+        if norm > DRIFT_RATIO * truth {
+            let _ = writeln!(
+                out,
+                "\nThe successful runs of `{}` end with a median ‖Δg‖ of {}, {:.1}× the truth's {}: \
+                 accurate on the held-out poses, they are equivalent models that moved along directions the \
+                 data cannot see (see Identifiability), and their identifiable parameter error measures the \
+                 curvature of those directions away from the truth.",
+                spec.label,
+                sci(norm),
+                norm / truth,
+                sci(truth)
+            );
+        }
+    }
+}
+
+fn options_table(out: &mut String, c: &Comparison) {
+    header(out, &["solver", "options as used"]);
+    for (i, spec) in c.solvers.iter().enumerate() {
+        let used = c
+            .runs
+            .iter()
+            .filter(|r| r.solver == i)
+            .find_map(|r| r.run.as_ref())
+            .map(|r| &r.record.options_used);
+        let (options, note) = match used {
+            Some(o) => (o, ""),
+            None => (&spec.options, " (as given: no run started)"),
+        };
+        let text: Vec<String> = options.iter().map(|(k, v)| format!("`{k}={v}`")).collect();
+        row(
+            out,
+            &[format!("`{}`", spec.label), format!("{}{note}", text.join(" "))],
+        );
+    }
+}
+
+/// Shift Markdown headings down by two levels (outside code fences), so that an
+/// embedded document nests under a `##` section.
+fn demote_headings(text: &str) -> String {
+    let mut fenced = false;
+    let mut out = String::new();
+    for line in text.lines() {
+        if line.trim_start().starts_with("```") {
+            fenced = !fenced;
+        }
+        if !fenced && line.starts_with('#') {
+            out.push_str("##");
+        }
+        out.push_str(line);
+        out.push('\n');
+    }
+    out
+}
+
+/// Render the report.
+pub fn render(report: &Report, files: &ReportFiles) -> String {
+    let c = report.comparison;
+    let mut out = String::new();
+    let _ = writeln!(
+        out,
+        "# Solver comparison: {}\n\n{}\n",
+        report.card.title, report.card.description
+    );
+    out.push_str("## Run card\n\n");
+    header(&mut out, &["", ""]);
+    for (name, value) in &report.card.rows {
+        row(&mut out, &[format!("**{name}**"), value.clone()]);
+    }
+    out.push_str("\n### Solver options as used\n\n");
+    options_table(&mut out, c);
+
+    let truth = c.references.iter().all(|r| r.source == ReferenceSource::Truth);
+    for (level, value) in c.levels.iter().enumerate() {
+        let summaries: Vec<SolverSummary> = (0..c.solvers.len()).map(|s| c.summary(level, s)).collect();
+        let cols = columns(report, &summaries);
+        let _ = writeln!(out, "\n## Summary: {}\n", level_title(*value));
+        let _ = writeln!(
+            out,
+            "{} runs per solver. Accuracy columns: median [10 %, 90 %] over the runs; evals, Jacobians{}: medians.\n",
+            c.trials,
+            if cols.timing { ", time" } else { "" }
+        );
+        summary_table(&mut out, c, &summaries, &cols);
+        let _ = writeln!(
+            out,
+            "\n### Effort: {} (median [10 %, 90 %] over the runs)\n",
+            level_title(*value)
+        );
+        effort_table(&mut out, c, &summaries, &cols);
+        let _ = writeln!(
+            out,
+            "\n### Accuracy: {} (medians over the runs)\n",
+            level_title(*value)
+        );
+        accuracy_table(&mut out, c, level, &summaries, &cols);
+        drift_notes(&mut out, c, level);
+        let _ = writeln!(
+            out,
+            "\n### Convergence: {}\n\n![Cost against residual evaluations]({})\n\n\
+             Cost ½‖r‖² of the best point found so far against residual evaluations: median \
+             (line) and inter-quartile range (band) over the runs; the dashed line is the median \
+             {} cost.\n\n![Runtime ECDF]({})\n\n\
+             Fraction of (run, target) pairs reached against residual evaluations, for the \
+             targets cost − f_ref ≤ 10⁻ᵏ (cost₀ − f_ref), k = 1..{}.",
+            level_title(*value),
+            files.convergence[level],
+            if truth {
+                "oracle (true robot's)"
+            } else {
+                "reference (best run's)"
+            },
+            files.ecdf[level],
+            GAP_TARGETS.len()
+        );
+        let _ = writeln!(
+            out,
+            "\nRuns that reached each target cost − f_ref ≤ t (cost₀ − f_ref), and the median residual \
+             evaluations they took to reach it:\n"
+        );
+        targets_table(&mut out, c, level);
+    }
+    if let Some(text) = report.identifiability {
+        out.push_str("\n## Identifiability (trial 0)\n\n");
+        out.push_str(&demote_headings(text.trim_end()));
+    }
+    let _ = writeln!(
+        out,
+        "\n## Per-run data\n\n[{0}]({0}): one row per run (start level, trial, solver) with the solver seed, \
+         the termination and its message, the counts, the costs, the accuracies before and after, the \
+         reference's, the identifiable parameter error and ‖Δg‖{1}.",
+        files.runs,
+        if report.timing { ", and the wall time" } else { "" }
+    );
+    let _ = write!(
+        out,
+        "\n## Definitions\n\n\
+         - **success**: validation RMS position error ≤ max({f} × reference, {fp:e} m) and, with orientation \
+           data, validation RMS orientation error ≤ max({f} × reference, {fo:e} rad). The reference is {reference}. \
+           The validation poses are held out: they are not used for identification.\n\
+         - **failures**: `error` the back end refused the instance (no record); `diverged` NaN/infinite cost, \
+           divergence or a numerical error; `data-limited` ended at the best cost any run reached on the \
+           instance (relative {best:e}), so the least-squares fit of these poses itself misses the criterion: a \
+           limit of the data, not of the solver; `budget` budget exhausted; `stalled` stopped at a \
+           non-stationary point; `wrong-minimum` converged by the back end's own test to a point of higher \
+           cost that is not a success.\n\
+         - **evals**: residual evaluations, cost and merit evaluations included, counted by the framework; \
+           **Jacobians** are counted apart and not added in.\n\
+         - **aRT**: expected running time to a success (COCO): evaluations of all runs / successful runs; ∞ when \
+           none succeeded.\n\
+         - **identifiable param. error**: ‖P(x − x_true)‖, P the projector on the row space of J at the truth: \
+           only the parameter combinations the data can tell apart (mixed units, m and rad; split by group in \
+           the accuracy table). P is the linearisation at the truth: a solution far along the unidentifiable \
+           directions (large ‖Δg‖ = ‖x‖, an equivalent but implausible model) shows their curvature here.\n\
+         - **quantiles**: linear interpolation between order statistics (type 7) over all the runs; a run \
+           without a value (refused, or no orientation measured) counts as +∞ in the accuracy measures, and a \
+           refused run as 0 evaluations and 0 s.\n",
+        f = c.rule.factor,
+        best = crate::compare::metrics::AT_BEST_FIT,
+        fp = c.rule.floor_position,
+        fo = c.rule.floor_orientation,
+        reference = if truth {
+            "the true robot on the same poses (the noise floor)"
+        } else {
+            "the best run on the instance (the truth is not known)"
+        }
+    );
+    out
+}

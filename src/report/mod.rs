@@ -1,0 +1,94 @@
+//! The comparison report: Markdown rendered from the run records ([`markdown`]),
+//! convergence and ECDF plots as SVG ([`plots`]), and the per-run data as CSV
+//! ([`runs_csv`]), all beside the report and linked from it.
+//!
+//! Nothing in a report depends on the machine or the clock unless `timing` is on:
+//! with it off, the same study and seed give byte-identical files whatever the
+//! thread count (the wall times, the date and the machine description are the only
+//! things left out).
+
+pub mod markdown;
+pub mod plots;
+pub mod runs_csv;
+
+use crate::compare::Comparison;
+
+/// The run card's facts, in display order, as (name, value) rows of Markdown text.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct RunCard {
+    /// Report title (the study's name).
+    pub title: String,
+    /// One sentence on the study.
+    pub description: String,
+    /// The rows.
+    pub rows: Vec<(String, String)>,
+}
+
+/// A report to render.
+#[derive(Debug, Clone, Copy)]
+pub struct Report<'a> {
+    /// The run card.
+    pub card: &'a RunCard,
+    /// The comparison.
+    pub comparison: &'a Comparison,
+    /// Identifiability analysis of trial 0, as Markdown.
+    pub identifiability: Option<&'a str>,
+    /// Whether wall-clock times appear (columns, CSV).
+    pub timing: bool,
+    /// File-name stem of the files beside the report (`mrr1` for `mrr1.md`).
+    pub stem: &'a str,
+}
+
+/// The names of the files beside the report.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ReportFiles {
+    /// Convergence plot per start level.
+    pub convergence: Vec<String>,
+    /// ECDF plot per start level.
+    pub ecdf: Vec<String>,
+    /// Per-run CSV.
+    pub runs: String,
+}
+
+impl Report<'_> {
+    /// File names: `STEM-convergence.svg`, `STEM-ecdf.svg` (with `-K` for level K
+    /// when there are several start levels) and `STEM-runs.csv`.
+    pub fn file_names(&self) -> ReportFiles {
+        let levels = self.comparison.levels.len();
+        let name = |kind: &str, level: usize| {
+            if levels == 1 {
+                format!("{}-{kind}.svg", self.stem)
+            } else {
+                format!("{}-{kind}-{}.svg", self.stem, level + 1)
+            }
+        };
+        ReportFiles {
+            convergence: (0..levels).map(|l| name("convergence", l)).collect(),
+            ecdf: (0..levels).map(|l| name("ecdf", l)).collect(),
+            runs: format!("{}-runs.csv", self.stem),
+        }
+    }
+
+    /// The Markdown report.
+    pub fn markdown(&self) -> String {
+        markdown::render(self, &self.file_names())
+    }
+
+    /// The files beside the report: (file name, contents).
+    pub fn side_files(&self) -> Result<Vec<(String, Vec<u8>)>, String> {
+        let names = self.file_names();
+        let mut out = Vec::new();
+        for level in 0..self.comparison.levels.len() {
+            out.push((
+                names.convergence[level].clone(),
+                plots::convergence(self.comparison, level, &self.card.title)?.into_bytes(),
+            ));
+            out.push((
+                names.ecdf[level].clone(),
+                plots::ecdf(self.comparison, level, &self.card.title)?.into_bytes(),
+            ));
+        }
+        out.push((names.runs.clone(), runs_csv::write(self.comparison, self.timing)?));
+        Ok(out)
+    }
+}

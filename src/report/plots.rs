@@ -1,0 +1,267 @@
+//! SVG plots with plotters' SVG backend (no bitmap or font features: text is written
+//! as SVG `<text>` elements in the viewer's sans-serif font, laid out by plotters'
+//! built-in size estimate).
+//!
+//! - [`convergence`]: cost ½‖r‖² of the best point so far against residual
+//!   evaluations, log–log; per solver the median over runs (line) and the
+//!   inter-quartile band; the median reference cost dashed.
+//! - [`ecdf`]: the runtime ECDF over the relative gap targets (COCO), fraction of
+//!   (run, target) pairs reached against residual evaluations, log x.
+
+use crate::compare::aggregate::{log_grid, quantiles};
+use crate::compare::Comparison;
+use crate::report::markdown::level_title;
+use plotters::coord::combinators::IntoLogRange;
+use plotters::prelude::*;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
+
+/// Plot size in pixels.
+const SIZE: (u32, u32) = (1000, 560);
+/// Width of the chart; the legend is drawn to its right, never over the data.
+const CHART_WIDTH: u32 = 780;
+/// Budgets sampled per convergence curve.
+const GRID_POINTS: usize = 120;
+
+/// Tableau 10, the solvers' colours in order (cycled).
+const PALETTE: [RGBColor; 10] = [
+    RGBColor(0x4E, 0x79, 0xA7),
+    RGBColor(0xF2, 0x8E, 0x2B),
+    RGBColor(0xE1, 0x57, 0x59),
+    RGBColor(0x76, 0xB7, 0xB2),
+    RGBColor(0x59, 0xA1, 0x4F),
+    RGBColor(0xB0, 0x7A, 0xA1),
+    RGBColor(0x9C, 0x75, 0x5F),
+    RGBColor(0xFF, 0x9D, 0xA7),
+    RGBColor(0xED, 0xC9, 0x48),
+    RGBColor(0xBA, 0xB0, 0xAC),
+];
+
+fn colour(i: usize) -> RGBColor {
+    PALETTE[i % PALETTE.len()]
+}
+
+/// Tick label of a log axis: `1e-5`, `100`, `1e4`.
+fn tick(v: f64) -> String {
+    if (1.0..1e4).contains(&v) && v.fract() == 0.0 {
+        format!("{v:.0}")
+    } else {
+        let e = format!("{v:.0e}");
+        e.replace("e0", "").trim_end_matches('e').to_string()
+    }
+}
+
+/// How a legend entry is drawn.
+enum Mark {
+    Line(RGBColor),
+    Dashed,
+}
+
+/// Draw the legend entries down the area `area`.
+fn legend<DB: DrawingBackend>(
+    area: &DrawingArea<DB, plotters::coord::Shift>,
+    entries: &[(String, Mark)],
+) -> Result<(), String> {
+    let x = 10;
+    for (i, (label, mark)) in entries.iter().enumerate() {
+        let y = 60 + 24 * i as i32;
+        match mark {
+            Mark::Line(col) => area
+                .draw(&PathElement::new(vec![(x, y), (x + 24, y)], col.stroke_width(3)))
+                .map_err(err)?,
+            Mark::Dashed => {
+                for dx in [0, 10, 20] {
+                    area.draw(&PathElement::new(
+                        vec![(x + dx, y), (x + dx + 5, y)],
+                        BLACK.stroke_width(1),
+                    ))
+                    .map_err(err)?;
+                }
+            }
+        }
+        area.draw(&Text::new(
+            label.clone(),
+            (x + 32, y),
+            TextStyle::from(("sans-serif", 16).into_font()).pos(Pos::new(HPos::Left, VPos::Center)),
+        ))
+        .map_err(err)?;
+    }
+    Ok(())
+}
+
+fn err(e: impl std::fmt::Display) -> String {
+    format!("plot: {e}")
+}
+
+/// The decades enclosing the positive finite values of `values` (a default when none).
+fn decade_range(values: impl IntoIterator<Item = f64>) -> (f64, f64) {
+    let (lo, hi) = values
+        .into_iter()
+        .filter(|v| v.is_finite() && *v > 0.0)
+        .fold((f64::INFINITY, 0.0f64), |(lo, hi), v| (lo.min(v), hi.max(v)));
+    if !lo.is_finite() {
+        return (1e-12, 1.0);
+    }
+    let lo = 10f64.powf(lo.log10().floor());
+    let hi = 10f64.powf(hi.log10().ceil());
+    if hi > lo {
+        (lo, hi)
+    } else {
+        (lo / 10.0, lo * 10.0)
+    }
+}
+
+/// The convergence plot of start level `level`, titled by `title`.
+pub fn convergence(c: &Comparison, level: usize, title: &str) -> Result<String, String> {
+    let max = c.max_evaluations(level).max(10);
+    let budgets = log_grid(max, GRID_POINTS);
+    let bands: Vec<_> = (0..c.solvers.len()).map(|s| c.band(level, s, &budgets)).collect();
+    let reference = quantiles(c.references.iter().map(|r| r.cost)).map(|q| q.median);
+    let (lo, hi) = decade_range(
+        bands
+            .iter()
+            .flat_map(|b| b.lower.iter().chain(&b.upper).copied())
+            .chain(reference),
+    );
+    let clamp = |v: f64| if v.is_finite() { v.clamp(lo, hi) } else { hi };
+    let mut svg = String::new();
+    let mut entries: Vec<(String, Mark)> = Vec::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, SIZE).into_drawing_area();
+        root.fill(&WHITE).map_err(err)?;
+        let (left, right) = root.split_horizontally(CHART_WIDTH);
+        let mut chart = ChartBuilder::on(&left)
+            .caption(
+                format!("{title}: {}", level_title(c.levels[level])),
+                ("sans-serif", 22),
+            )
+            .margin(15)
+            .x_label_area_size(45)
+            .y_label_area_size(70)
+            .build_cartesian_2d((1f64..max as f64).log_scale(), (lo..hi).log_scale())
+            .map_err(err)?;
+        chart
+            .configure_mesh()
+            .x_desc("residual evaluations")
+            .y_desc("cost ½‖r‖², best so far")
+            .x_label_formatter(&|v| tick(*v))
+            .y_label_formatter(&|v| tick(*v))
+            .label_style(("sans-serif", 16))
+            .axis_desc_style(("sans-serif", 16))
+            .draw()
+            .map_err(err)?;
+        for (s, band) in bands.iter().enumerate() {
+            if band.budgets.is_empty() {
+                continue;
+            }
+            let col = colour(s);
+            let x = |b: usize| b as f64;
+            let outline: Vec<(f64, f64)> = band
+                .budgets
+                .iter()
+                .zip(&band.upper)
+                .map(|(b, v)| (x(*b), clamp(*v)))
+                .chain(
+                    band.budgets
+                        .iter()
+                        .zip(&band.lower)
+                        .rev()
+                        .map(|(b, v)| (x(*b), clamp(*v))),
+                )
+                .collect();
+            chart
+                .draw_series(std::iter::once(Polygon::new(outline, col.mix(0.15).filled())))
+                .map_err(err)?;
+            chart
+                .draw_series(LineSeries::new(
+                    band.budgets
+                        .iter()
+                        .zip(&band.median)
+                        .map(|(b, v)| (x(*b), clamp(*v))),
+                    col.stroke_width(2),
+                ))
+                .map_err(err)?;
+            entries.push((c.solvers[s].label.clone(), Mark::Line(col)));
+        }
+        if let Some(r) = reference.filter(|r| r.is_finite() && *r > 0.0) {
+            chart
+                .draw_series(DashedLineSeries::new(
+                    vec![(1.0, clamp(r)), (max as f64, clamp(r))],
+                    6,
+                    4,
+                    BLACK.stroke_width(1),
+                ))
+                .map_err(err)?;
+            entries.push(("reference cost (median)".into(), Mark::Dashed));
+        }
+        legend(&right, &entries)?;
+        root.present().map_err(err)?;
+    }
+    Ok(svg)
+}
+
+/// The runtime ECDF plot of start level `level`, titled by `title`.
+pub fn ecdf(c: &Comparison, level: usize, title: &str) -> Result<String, String> {
+    let max = c.max_evaluations(level).max(10);
+    let mut svg = String::new();
+    let mut entries: Vec<(String, Mark)> = Vec::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, SIZE).into_drawing_area();
+        root.fill(&WHITE).map_err(err)?;
+        let (left, right) = root.split_horizontally(CHART_WIDTH);
+        let mut chart = ChartBuilder::on(&left)
+            .caption(
+                format!("{title}: {}", level_title(c.levels[level])),
+                ("sans-serif", 22),
+            )
+            .margin(15)
+            .x_label_area_size(45)
+            .y_label_area_size(60)
+            .build_cartesian_2d((1f64..max as f64).log_scale(), 0f64..1.0)
+            .map_err(err)?;
+        chart
+            .configure_mesh()
+            .x_desc("residual evaluations")
+            .y_desc("fraction of (run, target) pairs reached")
+            .x_label_formatter(&|v| tick(*v))
+            .label_style(("sans-serif", 16))
+            .axis_desc_style(("sans-serif", 16))
+            .draw()
+            .map_err(err)?;
+        for s in 0..c.solvers.len() {
+            let e = c.ecdf(level, s);
+            let col = colour(s);
+            let mut points = vec![(1.0, e.fraction_at(1))];
+            let mut last = points[0].1;
+            for (at, fraction) in e.steps() {
+                if at <= 1 {
+                    continue;
+                }
+                points.push((at as f64, last));
+                points.push((at as f64, fraction));
+                last = fraction;
+            }
+            points.push((max as f64, last));
+            chart
+                .draw_series(LineSeries::new(points, col.stroke_width(2)))
+                .map_err(err)?;
+            entries.push((c.solvers[s].label.clone(), Mark::Line(col)));
+        }
+        legend(&right, &entries)?;
+        root.present().map_err(err)?;
+    }
+    Ok(svg)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ticks_and_decades() {
+        assert_eq!(tick(100.0), "100");
+        assert_eq!(tick(1e-5), "1e-5");
+        assert_eq!(tick(1e5), "1e5");
+        assert_eq!(decade_range([3e-9, 0.0, f64::NAN, 4e-3]), (1e-9, 1e-2));
+        assert_eq!(decade_range([f64::NAN]), (1e-12, 1.0));
+    }
+}

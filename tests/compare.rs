@@ -1,0 +1,491 @@
+//! `mrrcal compare` end to end: the report and the files beside it, determinism
+//! across repeated runs and thread counts, the thesis's contrasts on the built-in
+//! studies, user files with and without a truth, run-time refusals recorded as
+//! failed runs, and every bad solver spec refused before any work.
+//!
+//! Kept fast with three trials and short GA budgets (`--opt ga.generations=30`).
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+fn mrrcal(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_mrrcal"))
+        .args(args)
+        .output()
+        .expect("the binary runs")
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn files_in(dir: &Path) -> Vec<String> {
+    let mut names: Vec<String> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    names.sort();
+    names
+}
+
+/// Cheap budgets for the stochastic and derivative-free back ends.
+const CHEAP: &[&str] = &[
+    "--opt",
+    "ga.generations=30",
+    "--opt",
+    "ga-lm.ga.generations=10",
+    "--opt",
+    "nelder-mead.max-iterations=2000",
+];
+
+/// Run `compare` in `dir` writing `NAME.md` there (a relative `--out`, so that the
+/// reports of different directories can be compared byte for byte); returns the output.
+fn compare(dir: &Path, name: &str, extra: &[&str]) -> Output {
+    let out = format!("{name}.md");
+    let mut args = vec!["compare", "--out", out.as_str()];
+    args.extend_from_slice(extra);
+    let o = Command::new(env!("CARGO_BIN_EXE_mrrcal"))
+        .args(&args)
+        .current_dir(dir)
+        .output()
+        .expect("the binary runs");
+    assert!(o.status.success(), "compare {extra:?}: {}", stderr(&o));
+    o
+}
+
+/// The CSV rows as maps column → value.
+fn runs(path: &Path) -> Vec<std::collections::BTreeMap<String, String>> {
+    let mut reader = csv::Reader::from_path(path).unwrap();
+    let head: Vec<String> = reader.headers().unwrap().iter().map(String::from).collect();
+    reader
+        .records()
+        .map(|r| {
+            head.iter()
+                .cloned()
+                .zip(r.unwrap().iter().map(String::from))
+                .collect()
+        })
+        .collect()
+}
+
+fn successes(rows: &[std::collections::BTreeMap<String, String>], solver: &str) -> (usize, usize) {
+    let mine: Vec<_> = rows.iter().filter(|r| r["solver"] == solver).collect();
+    (
+        mine.iter().filter(|r| r["outcome"] == "success").count(),
+        mine.len(),
+    )
+}
+
+#[test]
+fn reports_are_identical_across_runs_and_thread_counts() {
+    let dirs: Vec<tempfile::TempDir> = (0..3).map(|_| tempfile::tempdir().unwrap()).collect();
+    for (dir, threads) in dirs.iter().zip(["1", "2", "2"]) {
+        let mut args = vec![
+            "--problem",
+            "mrr1",
+            "--trials",
+            "3",
+            "--threads",
+            threads,
+            "--no-timing",
+        ];
+        args.extend_from_slice(CHEAP);
+        compare(dir.path(), "mrr1", &args);
+    }
+    let names = files_in(dirs[0].path());
+    assert_eq!(
+        names,
+        [
+            "mrr1-convergence.svg",
+            "mrr1-ecdf.svg",
+            "mrr1-runs.csv",
+            "mrr1.md"
+        ]
+    );
+    for dir in &dirs[1..] {
+        assert_eq!(files_in(dir.path()), names);
+        for n in &names {
+            let a = std::fs::read(dirs[0].path().join(n)).unwrap();
+            let b = std::fs::read(dir.path().join(n)).unwrap();
+            assert!(a == b, "{n} differs between runs");
+        }
+    }
+    let md = std::fs::read_to_string(dirs[0].path().join("mrr1.md")).unwrap();
+    assert!(
+        !md.contains("machine") && !md.contains("ms |"),
+        "no timing or machine with --no-timing"
+    );
+}
+
+#[test]
+fn timing_is_the_only_difference_with_timing_on() {
+    let (plain, timed) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
+    let mut args = vec!["--problem", "mrr1", "--trials", "2", "--solvers", "lm,qp,linear"];
+    compare(timed.path(), "r", &args);
+    args.push("--no-timing");
+    compare(plain.path(), "r", &args);
+    let (a, b) = (
+        runs(&plain.path().join("r-runs.csv")),
+        runs(&timed.path().join("r-runs.csv")),
+    );
+    assert_eq!(a.len(), 6);
+    for (x, y) in a.iter().zip(&b) {
+        let mut y = y.clone();
+        let seconds: f64 = y.remove("solve_seconds").unwrap().parse().unwrap();
+        assert!(seconds > 0.0 && seconds < 10.0, "{seconds}");
+        assert_eq!(x, &y);
+    }
+    let md = std::fs::read_to_string(timed.path().join("r.md")).unwrap();
+    assert!(md.contains("**machine**") && md.contains("| time |"), "{md}");
+    // The plots do not contain times.
+    for n in ["r-convergence.svg", "r-ecdf.svg"] {
+        assert_eq!(
+            std::fs::read(plain.path().join(n)).unwrap(),
+            std::fs::read(timed.path().join(n)).unwrap()
+        );
+    }
+}
+
+#[test]
+fn mrr1_report_has_every_section_and_lm_qp_ga_lm_succeed() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut args = vec!["--problem", "mrr1", "--trials", "3", "--no-timing"];
+    args.extend_from_slice(CHEAP);
+    compare(dir.path(), "mrr1", &args);
+    let md = std::fs::read_to_string(dir.path().join("mrr1.md")).unwrap();
+    for needle in [
+        "## Run card",
+        "### Solver options as used",
+        "## Summary: nominal start",
+        "truth (oracle)",
+        "![Cost against residual evaluations](mrr1-convergence.svg)",
+        "![Runtime ECDF](mrr1-ecdf.svg)",
+        "## Identifiability (trial 0)",
+        "[mrr1-runs.csv](mrr1-runs.csv)",
+        "`ga.generations=10`",
+        "`generations=30`",
+        "`mrrcal compare --problem mrr1 --opt ga.generations=30",
+        "--trials 3 --out mrr1.md`",
+    ] {
+        assert!(md.contains(needle), "report lacks {needle}:\n{md}");
+    }
+    let rows = runs(&dir.path().join("mrr1-runs.csv"));
+    assert_eq!(rows.len(), 3 * 6);
+    for solver in ["lm", "qp", "ga-lm", "linear"] {
+        assert_eq!(successes(&rows, solver), (3, 3), "{solver}");
+    }
+    // Every solver saw the same instance and start: same initial cost and reference per trial.
+    for t in 0..3 {
+        let trial: Vec<_> = rows.iter().filter(|r| r["trial"] == t.to_string()).collect();
+        assert!(trial
+            .iter()
+            .all(|r| r["initial_cost"] == trial[0]["initial_cost"]));
+        assert!(trial
+            .iter()
+            .all(|r| r["reference_cost"] == trial[0]["reference_cost"]));
+        assert!(trial.iter().all(|r| r["solver_seed"] == trial[0]["solver_seed"]));
+    }
+    // A success is within 1.5× the oracle on the held-out poses.
+    for r in rows.iter().filter(|r| r["outcome"] == "success") {
+        let after: f64 = r["validation_rms_position_after"].parse().unwrap();
+        let oracle: f64 = r["reference_validation_rms_position"].parse().unwrap();
+        assert!(after <= 1.5 * oracle, "{r:?}");
+    }
+    let svg = std::fs::read_to_string(dir.path().join("mrr1-convergence.svg")).unwrap();
+    assert!(svg.starts_with("<svg") && svg.contains("residual evaluations") && svg.contains("\nga-lm\n"));
+}
+
+#[test]
+fn mrr1_hard_shows_the_thesis_contrasts() {
+    let dir = tempfile::tempdir().unwrap();
+    compare(
+        dir.path(),
+        "hard",
+        &[
+            "--problem",
+            "mrr1-hard",
+            "--trials",
+            "4",
+            "--start-perturbation",
+            "0",
+            "--solvers",
+            "linear:category=1,linear:category=2,linear:category=3,lm",
+            "--no-timing",
+        ],
+    );
+    let rows = runs(&dir.path().join("hard-runs.csv"));
+    // Eq. 4.30's skew update loses orthogonality; category 2 adds the PRY inversion.
+    assert_eq!(successes(&rows, "linear:category=1").0, 0);
+    assert_eq!(successes(&rows, "linear:category=2").0, 0);
+    assert!(successes(&rows, "linear:category=3").0 >= 3);
+    assert!(successes(&rows, "lm").0 >= 3);
+    let md = std::fs::read_to_string(dir.path().join("hard.md")).unwrap();
+    assert!(md.contains("| `linear:category=1` | 0/4 |"), "{md}");
+}
+
+fn simulate(dir: &Path) {
+    let o = mrrcal(&[
+        "simulate",
+        "--robot",
+        "mrr1",
+        "--poses",
+        "30",
+        "--noise-pos",
+        "1e-5",
+        "--noise-rot",
+        "1e-5",
+        "--seed",
+        "5",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+}
+
+#[test]
+fn user_files_with_and_without_truth() {
+    let dir = tempfile::tempdir().unwrap();
+    simulate(dir.path());
+    let f = |n: &str| dir.path().join(n).to_str().unwrap().to_string();
+    let (data, validation, truth) = (f("data.csv"), f("validation.csv"), f("truth.toml"));
+    let base = [
+        "--robot",
+        "mrr1",
+        "--data",
+        data.as_str(),
+        "--validation",
+        validation.as_str(),
+    ];
+    let solvers = ["--solvers", "lm,qp:lower=-0.05:upper=0.05,linear", "--no-timing"];
+
+    let mut with_truth: Vec<&str> = base.to_vec();
+    with_truth.extend(["--truth", truth.as_str()]);
+    with_truth.extend(solvers);
+    compare(dir.path(), "known", &with_truth);
+    let rows = runs(&dir.path().join("known-runs.csv"));
+    assert_eq!(rows.len(), 3, "one trial by default on user files");
+    assert!(rows.iter().all(|r| r["outcome"] == "success"), "{rows:?}");
+    assert!(rows.iter().all(|r| !r["parameter_error"].is_empty()));
+    let md = std::fs::read_to_string(dir.path().join("known.md")).unwrap();
+    assert!(md.contains("truth (oracle)") && md.contains("`qp:lower=-0.05:upper=0.05`"));
+
+    let mut without: Vec<&str> = base.to_vec();
+    without.extend(solvers);
+    compare(dir.path(), "unknown", &without);
+    let rows = runs(&dir.path().join("unknown-runs.csv"));
+    assert!(rows
+        .iter()
+        .all(|r| r["outcome"] == "success" && r["parameter_error"].is_empty()));
+    let md = std::fs::read_to_string(dir.path().join("unknown.md")).unwrap();
+    assert!(
+        md.contains("the best run on the instance") && !md.contains("truth (oracle)"),
+        "{md}"
+    );
+}
+
+#[test]
+fn a_run_time_refusal_is_a_failed_run_not_a_crash() {
+    let dir = tempfile::tempdir().unwrap();
+    // Starts drawn with σ = 0.01 fall outside qp's ±0.001 box: qp refuses those runs.
+    compare(
+        dir.path(),
+        "r",
+        &[
+            "--problem",
+            "mrr1",
+            "--trials",
+            "2",
+            "--solvers",
+            "qp:lower=-0.001:upper=0.001,lm",
+            "--start-perturbation",
+            "0.01",
+            "--no-timing",
+        ],
+    );
+    let rows = runs(&dir.path().join("r-runs.csv"));
+    let qp: Vec<_> = rows.iter().filter(|r| r["backend"] == "qp").collect();
+    assert!(
+        qp.iter()
+            .all(|r| r["outcome"] == "error" && r["message"].contains("outside its bounds")),
+        "{qp:?}"
+    );
+    assert_eq!(successes(&rows, "lm"), (2, 2));
+    let md = std::fs::read_to_string(dir.path().join("r.md")).unwrap();
+    assert!(
+        md.contains("| `qp:lower=-0.001:upper=0.001` | 0/2 |") && md.contains("error 2"),
+        "{md}"
+    );
+}
+
+#[test]
+fn bad_solver_specs_and_options_are_refused_before_any_work() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("r.md");
+    let out = out.to_str().unwrap();
+    for (args, needle) in [
+        (vec!["--solvers", "lm,nope"], "unknown solver 'nope'"),
+        (vec!["--solvers", "linear:category=9"], "category"),
+        (vec!["--solvers", "lm:colour=red"], "unknown option 'colour'"),
+        (vec!["--solvers", "lm,lm"], "listed twice"),
+        (
+            vec!["--solvers", "lm", "--opt", "ga.generations=3"],
+            "not among --solvers",
+        ),
+        (vec!["--opt", "generations=3"], "names no solver"),
+        (vec!["--opt", "ga.generations=many"], "generations"),
+        (vec!["--trials", "0"], "--trials"),
+        (vec!["--threads", "0"], "--threads"),
+        (vec!["--start-perturbation", "0,-1"], "--start-perturbation"),
+        (vec!["--kind", "sideways"], "--kind"),
+        (vec!["--noise-pos=-1"], "--noise-pos"),
+    ] {
+        let mut all = vec!["compare", "--problem", "mrr1", "--out", out];
+        all.extend(&args);
+        let started = std::time::Instant::now();
+        let o = mrrcal(&all);
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+        assert!(
+            err.starts_with("error:") && err.contains(needle),
+            "{args:?}: {err}"
+        );
+        assert!(!err.contains("panicked"), "{err}");
+        assert!(
+            started.elapsed().as_secs_f64() < 2.0,
+            "{args:?} refused only after work"
+        );
+    }
+    let o = mrrcal(&["compare", "--problem", "nope", "--out", out]);
+    assert!(
+        o.status.code() == Some(2) && stderr(&o).contains("mrr1-hard"),
+        "{}",
+        stderr(&o)
+    );
+    let o = mrrcal(&["compare", "--out", out]);
+    assert!(
+        o.status.code() == Some(2) && stderr(&o).contains("--problem"),
+        "{}",
+        stderr(&o)
+    );
+    let o = mrrcal(&[
+        "compare",
+        "--problem",
+        "mrr1",
+        "--poses",
+        "3",
+        "--data",
+        "x.csv",
+        "--out",
+        out,
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        files_in(dir.path()).is_empty(),
+        "nothing written: {:?}",
+        files_in(dir.path())
+    );
+}
+
+mod library {
+    use mrrcal::cli::ModelArgs;
+    use mrrcal::compare::study::{builtin_study, Source, Study};
+    use mrrcal::compare::trial::{errors_between, instances, start_point};
+    use mrrcal_problems::accuracy::accuracy;
+    use mrrcal_problems::builtin;
+    use mrrcal_solvers::problem::{Matrix, Vector};
+
+    fn study(trials: usize) -> Study {
+        let b = builtin_study("mrr1").unwrap();
+        Study {
+            name: b.name.into(),
+            description: b.description.into(),
+            robot: b.robot,
+            source: Source::Simulated(b.design),
+            model: ModelArgs {
+                base_errors: false,
+                fix: Vec::new(),
+                w1: 1.0,
+                w2: 1.0,
+            },
+            trials,
+            seed: 1,
+            start_perturbation: vec![0.0],
+            solvers: Vec::new(),
+        }
+    }
+
+    #[test]
+    fn errors_between_robots_recovers_the_injected_errors_with_wrapped_angles() {
+        let nominal = builtin::mrr1();
+        let table = builtin::table_6_3_errors();
+        let got = errors_between(&nominal, &table.apply(&nominal)).unwrap();
+        for (g, t) in got.modules.iter().flatten().zip(table.modules.iter().flatten()) {
+            assert!((g - t).abs() < 1e-15, "{g} vs {t}");
+        }
+        // Module 3's nominal roll is 180°: a truth at −179.9° is 0.1° away, not −359.9°.
+        let mut turned = nominal.clone();
+        turned.modules[2].pry.y = (-179.9f64).to_radians();
+        let e = errors_between(&nominal, &turned).unwrap();
+        assert!(
+            (e.modules[2][4] - 0.1f64.to_radians()).abs() < 1e-12,
+            "{}",
+            e.modules[2][4]
+        );
+        assert!(errors_between(&nominal, &builtin::arm6()).is_err());
+    }
+
+    #[test]
+    fn starts_share_one_direction_per_trial() {
+        let z = start_point(42, 18, 1.0);
+        assert_eq!(start_point(42, 18, 0.0), Vector::zeros(18));
+        assert_eq!(start_point(42, 18, 0.5), &z * 0.5);
+        assert_ne!(start_point(43, 18, 1.0), z);
+        // Standard normal draws: the sample variance of 18 values is of order 1.
+        let variance = z.norm_squared() / 18.0;
+        assert!(variance > 0.2 && variance < 3.0, "{variance}");
+    }
+
+    /// The projector's row space is what the data see: a step along its null space
+    /// leaves the validation accuracy at the truth's (to second order), a step in its
+    /// row space of the same size spoils it; the parameter error sees only the second.
+    #[test]
+    fn identifiable_parameter_error_sees_only_what_the_data_see() {
+        let s = study(2);
+        let list = instances(&s).unwrap();
+        assert_eq!(list.len(), 2);
+        assert_ne!(list[0].seed, list[1].seed);
+        let inst = &list[0];
+        let truth = inst.truth.as_ref().unwrap();
+        let n = truth.x.len();
+        let p = &truth.projector;
+        assert!((p * p - p).norm() < 1e-10, "P is a projector");
+        let rank = p.trace().round() as usize;
+        assert_eq!(
+            rank, 12,
+            "MRR-1's 18 parameters have 12 identifiable combinations"
+        );
+        let v = Vector::from_iterator(n, (0..n).map(|i| ((i * 7 + 3) % 11) as f64 - 5.0)).normalize();
+        let hidden = (Matrix::identity(n, n) - p) * &v;
+        let seen = p * &v;
+        let step = 1e-4;
+        let at = |dx: &Vector| {
+            let x = &truth.x + dx * step;
+            let robot = inst.problem.corrected_robot(&x);
+            (
+                accuracy(&robot, &inst.validation).rms_position,
+                truth.parameter_error(&inst.problem, &x).total,
+            )
+        };
+        let oracle = truth.validation.rms_position;
+        assert_eq!(truth.parameter_error(&inst.problem, &truth.x).total, 0.0);
+        let (hidden_rms, hidden_error) = at(&(hidden.clone() / hidden.norm()));
+        let (seen_rms, seen_error) = at(&(seen.clone() / seen.norm()));
+        assert!(
+            (hidden_rms - oracle).abs() < 1e-7,
+            "{hidden_rms} vs oracle {oracle}"
+        );
+        assert!(hidden_error < 1e-10, "{hidden_error}");
+        assert!(seen_rms > oracle + 1e-5, "{seen_rms} vs oracle {oracle}");
+        assert!((seen_error - step).abs() < 1e-12, "{seen_error}");
+    }
+}

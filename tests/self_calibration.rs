@@ -1,0 +1,241 @@
+//! Distance self-calibration (thesis §7.4, Eq. 7.9–7.12) through the binary: the tip
+//! touches two fixed points a known distance apart; only joint readings and the
+//! distance are recorded. Distances cannot see the base pose, nor several module
+//! parameters; calibrate finds which by the identifiability analysis of the
+//! Jacobian, fixes them, and says so on stdout and in the run record.
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+fn mrrcal(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_mrrcal"))
+        .args(args)
+        .output()
+        .expect("the binary runs")
+}
+
+fn ok(o: Output) -> String {
+    assert!(
+        o.status.success(),
+        "stderr: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+fn json(path: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
+}
+
+/// The parameter names of the "fixed N parameters the data cannot see: a, b, …" note.
+fn fixed_names(note: &str) -> Vec<String> {
+    let list = note.rsplit_once("): ").expect("a list of names").1;
+    list.split(", ").map(|s| s.trim().to_string()).collect()
+}
+
+struct Outcome {
+    stdout: String,
+    record: serde_json::Value,
+    calibrated: String,
+}
+
+fn self_calibrate(robot: &str, poses: usize, extra: &[&str], dir: &Path) -> Outcome {
+    let d = |name: &str| dir.join(name).to_str().unwrap().to_string();
+    ok(mrrcal(&[
+        "simulate",
+        "--robot",
+        robot,
+        "--kind",
+        "distance",
+        "--poses",
+        &poses.to_string(),
+        "--noise-pos",
+        "1e-5",
+        "--seed",
+        "4",
+        "--out",
+        &d("sim"),
+    ]));
+    let (data, validation, out, record) = (
+        d("sim/data.csv"),
+        d("sim/validation.csv"),
+        d("cal.toml"),
+        d("run.json"),
+    );
+    let mut args = vec![
+        "calibrate",
+        "--robot",
+        robot,
+        "--data",
+        &data,
+        "--validation",
+        &validation,
+        "--out",
+        &out,
+        "--json",
+        &record,
+    ];
+    args.extend_from_slice(extra);
+    let stdout = ok(mrrcal(&args));
+    Outcome {
+        stdout,
+        record: json(Path::new(&record)),
+        calibrated: std::fs::read_to_string(&out).unwrap(),
+    }
+}
+
+/// Validation RMS distance error before and after (m).
+fn validation(o: &Outcome) -> (f64, f64) {
+    let v = &o.record["validation"];
+    (
+        v["before"]["rms_position"].as_f64().unwrap(),
+        v["after"]["rms_position"].as_f64().unwrap(),
+    )
+}
+
+fn unseen_note(o: &Outcome) -> String {
+    let notes: Vec<String> = o.record["record"]["notes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|n| n.as_str().unwrap().to_string())
+        .collect();
+    notes
+        .into_iter()
+        .find(|n| n.contains("parameters the data cannot see"))
+        .expect("the record says what was fixed")
+}
+
+fn check(o: &Outcome, free: usize) -> Vec<String> {
+    let (before, after) = validation(o);
+    eprintln!("validation RMS distance error {before:.3e} -> {after:.3e} m");
+    assert!(before > 1e-3, "millimetres before: {before}");
+    assert!(after < 3e-5, "noise level (σ = 1e-5 m) after: {after}");
+    let note = unseen_note(o);
+    let fixed = fixed_names(&note);
+    eprintln!("{note}");
+    // Said on stdout, counted right, and neither identified nor written as identified.
+    assert!(
+        o.stdout.contains(&format!(
+            "note: fixed {} parameters the data cannot see",
+            fixed.len()
+        )),
+        "{}",
+        o.stdout
+    );
+    let identified: Vec<String> = o.record["record"]["parameter_names"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|n| n.as_str().unwrap().to_string())
+        .collect();
+    assert_eq!(identified.len() + fixed.len(), free);
+    for name in &fixed {
+        assert!(
+            !identified.contains(name) && !o.calibrated.contains(&format!("\"{name}\" =")),
+            "{name}"
+        );
+    }
+    fixed
+}
+
+#[test]
+fn distance_self_calibration_of_mrr1_reaches_the_noise_level() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = self_calibrate("mrr1", 100, &[], dir.path());
+    let fixed = check(&o, 18);
+    // MRR-1's three axes are parallel (vertical): no distance changes with a module's
+    // vertical offset or its turn about the vertical, one of each per chain at most.
+    assert!(fixed.len() >= 6, "{fixed:?}");
+}
+
+#[test]
+fn distance_self_calibration_of_arm6_reaches_the_noise_level() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = self_calibrate("arm6", 150, &[], dir.path());
+    check(&o, 36);
+}
+
+/// With --base-errors the six base parameters are free: a rigid motion of the whole
+/// robot changes no distance, so the analysis must find all six (Eq. 7.11 holds for
+/// any base pose).
+#[test]
+fn the_base_pose_is_invisible_to_distances() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = self_calibrate("mrr1", 100, &["--base-errors"], dir.path());
+    let fixed = check(&o, 24);
+    for name in [
+        "base.x",
+        "base.y",
+        "base.z",
+        "base.pitch",
+        "base.roll",
+        "base.yaw",
+    ] {
+        assert!(fixed.iter().any(|f| f == name), "{name} not detected: {fixed:?}");
+    }
+}
+
+/// --auto-fix does the same for any kind: MRR-1 from position data has unidentifiable
+/// combinations (parallel axes); without the flag nothing is fixed.
+#[test]
+fn auto_fix_works_for_position_data_and_is_off_by_default() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = |name: &str| dir.path().join(name).to_str().unwrap().to_string();
+    ok(mrrcal(&[
+        "simulate",
+        "--robot",
+        "mrr1",
+        "--kind",
+        "position",
+        "--poses",
+        "30",
+        "--noise-pos",
+        "1e-5",
+        "--out",
+        &d("sim"),
+    ]));
+    let run = |extra: &[&str], name: &str| {
+        let (v, data) = (d("sim/validation.csv"), d("sim/data.csv"));
+        let (out, record) = (d(&format!("{name}.toml")), d(&format!("{name}.json")));
+        let mut args = vec![
+            "calibrate",
+            "--robot",
+            "mrr1",
+            "--validation",
+            &v,
+            "--data",
+            &data,
+            "--out",
+            &out,
+            "--json",
+            &record,
+        ];
+        args.extend_from_slice(extra);
+        let stdout = ok(mrrcal(&args));
+        (stdout, json(Path::new(&record)))
+    };
+    let (plain_stdout, plain) = run(&[], "plain");
+    // Without the flag: a warning, nothing fixed.
+    assert!(!plain_stdout.contains("note: fixed"), "{plain_stdout}");
+    assert!(
+        plain_stdout.contains("their share of the corrections is arbitrary"),
+        "{plain_stdout}"
+    );
+    assert_eq!(plain["record"]["parameter_names"].as_array().unwrap().len(), 18);
+    let (stdout, fixed) = run(&["--auto-fix"], "fixed");
+    assert!(
+        stdout.contains("note: fixed") && stdout.contains("parameters the data cannot see"),
+        "{stdout}"
+    );
+    let kept = fixed["record"]["parameter_names"].as_array().unwrap().len();
+    assert!(kept < 18, "{kept}");
+    // Fixing what the data cannot see loses no accuracy.
+    let after = |r: &serde_json::Value| r["validation"]["after"]["rms_position"].as_f64().unwrap();
+    assert!(
+        after(&fixed) < 1.05 * after(&plain) && after(&fixed) < 3e-5,
+        "{} vs {}",
+        after(&fixed),
+        after(&plain)
+    );
+}
