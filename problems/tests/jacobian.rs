@@ -77,8 +77,7 @@ fn assert_jacobian_matches(problem: &CalibrationProblem) {
     let x = Vector::from_iterator(n, (0..n).map(|i| 0.004 * ((i as f64) * 1.7).sin()));
     let analytic = problem.jacobian(&x).unwrap();
     let numeric = finite_difference_jacobian(problem, &x, 1e-6).unwrap();
-    let names = problem.parameters();
-    for j in 0..n {
+    for (j, parameter) in problem.parameters().iter().enumerate() {
         let a = analytic.column(j);
         let d = (a - numeric.column(j)).norm();
         let scale = a.norm().max(numeric.column(j).norm());
@@ -89,7 +88,7 @@ fn assert_jacobian_matches(problem: &CalibrationProblem) {
             "{:?} column {} ({}): |analytic - fd| = {d:e}, |column| = {scale:e}",
             problem.dataset().kind,
             j,
-            names[j].name
+            parameter.name
         );
     }
 }
