@@ -344,3 +344,69 @@ fn fixing_the_pivots_leaves_a_full_rank_problem() {
     );
     assert_eq!(reduced.num_params(), 12);
 }
+
+/// The predicted validation error is what calibrations from noisy data achieve: over
+/// many simulated MRR-1 cases (noise σ = 1e-5 on positions and rotations, rank 12 of
+/// 18), the RMS position and orientation errors of `lm`'s calibrated model on
+/// noise-free validation poses match the Cramér–Rao prediction (300 cases agree to
+/// 2.5%; these 40 to the sampling error of about 5%).
+#[test]
+fn predicted_validation_error_matches_monte_carlo_calibrations() {
+    use mrrcal_problems::accuracy::accuracy;
+    use mrrcal_problems::kinematics::Chain;
+    use mrrcal_problems::measurement::Observation;
+    let robot = builtin::mrr1();
+    let sigma = 1e-5;
+    let (mut predicted, mut observed) = ([0.0; 2], [0.0; 2]);
+    let cases = 40;
+    for seed in 0..cases {
+        let spec = SimulationSpec {
+            kind: MeasurementKind::Pose,
+            poses: 50,
+            validation_poses: 50,
+            error_sigma: 0.003,
+            base_errors: false,
+            noise: Noise {
+                position: sigma,
+                rotation: sigma,
+            },
+            seed,
+        };
+        let sim = simulate(&robot, None, &spec).expect("simulates");
+        let truth = Chain::new(&sim.truth);
+        let mut validation = sim.validation.clone();
+        for m in &mut validation.measurements {
+            let tip = truth.tip(&m.q);
+            m.observation = Observation::Pose {
+                position: tip.position,
+                rotation: tip.rotation,
+            };
+        }
+        let layout = ParameterLayout::new(3, false, &[]).expect("layout");
+        let problem =
+            CalibrationProblem::new(robot.clone(), layout, sim.data, Weights::default()).expect("problem");
+        let report = identifiability_of(&problem, sigma, sigma, Some(&validation));
+        let record =
+            mrrcal_solvers::registry::run("lm", &Default::default(), &problem, &Vector::zeros(18), 1)
+                .expect("runs");
+        let calibrated = problem.corrected_robot(&Vector::from_column_slice(&record.parameters));
+        let achieved = accuracy(&calibrated, &validation);
+        predicted[0] += report
+            .predicted_validation_rms_position
+            .expect("predicted")
+            .powi(2);
+        predicted[1] += report
+            .predicted_validation_rms_orientation
+            .expect("predicted")
+            .powi(2);
+        observed[0] += achieved.rms_position.powi(2);
+        observed[1] += achieved.rms_orientation.expect("pose data").powi(2);
+    }
+    for k in 0..2 {
+        let ratio = (observed[k] / predicted[k]).sqrt();
+        assert!(
+            (ratio - 1.0).abs() < 0.15,
+            "{k}: observed/predicted RMS = {ratio}"
+        );
+    }
+}

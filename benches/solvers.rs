@@ -1,0 +1,109 @@
+//! Every back end, through `mrrcal_solvers::registry::run`, calibrating MRR-1 from 50
+//! noise-free pose measurements of the Table 6.3 errors (thesis §6).
+//!
+//! Goals: `lm` ≤ 1 ms, `linear` ≤ 1 ms, `qp` ≤ 5 ms, `nelder-mead` ≤ 50 ms,
+//! `ga` (population 50 × 250 generations) ≤ 50 ms, `ga-lm` (to the noise floor) ≤ 20 ms.
+//!
+//! MRR-1's 18 parameters have rank 12 from pose data (`mrrcal analyze`): on the six
+//! unidentifiable directions LM converges only linearly. The `well-posed` cases fix
+//! the parameters that `select_identifiable` leaves out, as `calibrate` can.
+//! Quick mode (as CI runs it): `cargo bench --workspace -- --warm-up-time 1 --measurement-time 2`.
+
+use criterion::{criterion_group, criterion_main, Criterion};
+use mrrcal_problems::builtin;
+use mrrcal_problems::calibration::{CalibrationProblem, Weights};
+use mrrcal_problems::measurement::MeasurementKind;
+use mrrcal_problems::params::ParameterLayout;
+use mrrcal_problems::simulate::{simulate, Noise, SimulationSpec};
+use mrrcal_solvers::identifiability::{select_identifiable, DEFAULT_RANK_TOLERANCE};
+use mrrcal_solvers::options::{parse_assignments, OptionMap};
+use mrrcal_solvers::problem::{Jacobian, Residuals, Vector};
+use mrrcal_solvers::registry;
+use std::hint::black_box;
+use std::time::Duration;
+
+/// 50 noise-free MRR-1 pose measurements of the Table 6.3 errors.
+fn mrr1_problem() -> CalibrationProblem {
+    mrr1_problem_fixing(&[])
+}
+
+/// The same with the parameters outside `select_identifiable` fixed.
+fn well_posed(problem: &CalibrationProblem) -> CalibrationProblem {
+    let jacobian = problem
+        .jacobian(&Vector::zeros(problem.num_params()))
+        .expect("evaluates");
+    let kept = select_identifiable(&jacobian, DEFAULT_RANK_TOLERANCE);
+    let fixed: Vec<String> = problem
+        .parameters()
+        .into_iter()
+        .enumerate()
+        .filter(|(k, _)| !kept.contains(k))
+        .map(|(_, p)| p.name)
+        .collect();
+    mrr1_problem_fixing(&fixed)
+}
+
+fn mrr1_problem_fixing(fixed: &[String]) -> CalibrationProblem {
+    let nominal = builtin::mrr1();
+    let spec = SimulationSpec {
+        kind: MeasurementKind::Pose,
+        poses: 50,
+        validation_poses: 0,
+        error_sigma: 0.0,
+        base_errors: false,
+        noise: Noise::default(),
+        seed: 1,
+    };
+    let sim = simulate(&nominal, Some(builtin::table_6_3_errors()), &spec).expect("MRR-1 simulates");
+    let layout = ParameterLayout::new(nominal.modules.len(), false, fixed).expect("valid fixed parameters");
+    CalibrationProblem::new(nominal, layout, sim.data, Weights::default()).expect("data fit MRR-1")
+}
+
+/// The back ends and their options (the GA as the goal states: 50 × 250).
+const CASES: &[(&str, &[&str])] = &[
+    ("lm", &[]),
+    ("linear", &[]),
+    ("qp", &[]),
+    ("nelder-mead", &[]),
+    ("ga", &["population=50", "generations=250"]),
+    ("ga-lm", &[]),
+];
+
+fn solvers(c: &mut Criterion) {
+    let problem = mrr1_problem();
+    let x0 = Vector::zeros(problem.num_params());
+    let mut group = c.benchmark_group("solvers/mrr1 50 poses");
+    group.sample_size(10);
+    for (name, options) in CASES {
+        let options: OptionMap = parse_assignments(options).expect("valid assignments");
+        registry::validate(name, &options).expect("valid options");
+        group.bench_function(*name, |b| {
+            b.iter(|| {
+                let record = registry::run(name, &options, &problem, black_box(&x0), 1).expect("runs");
+                black_box(record.final_cost)
+            })
+        });
+    }
+    let reduced = well_posed(&problem);
+    let x0 = Vector::zeros(reduced.num_params());
+    for name in ["lm", "linear"] {
+        let options = OptionMap::new();
+        group.bench_function(
+            format!("{name} well-posed ({} parameters)", reduced.num_params()),
+            |b| {
+                b.iter(|| {
+                    let record = registry::run(name, &options, &reduced, black_box(&x0), 1).expect("runs");
+                    black_box(record.final_cost)
+                })
+            },
+        );
+    }
+    group.finish();
+}
+
+criterion_group! {
+    name = benches;
+    config = Criterion::default().warm_up_time(Duration::from_secs(1)).measurement_time(Duration::from_secs(3));
+    targets = solvers
+}
+criterion_main!(benches);
