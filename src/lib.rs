@@ -6,6 +6,24 @@
 //! the robot model and file formats in `mrrcal-problems`.
 #![warn(missing_docs)]
 
+/// `print!` to stdout that ignores a closed pipe (`mrrcal … | head`) instead of panicking.
+#[macro_export]
+macro_rules! out {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        let _ = write!(std::io::stdout(), $($arg)*);
+    }};
+}
+
+/// `println!` to stdout that ignores a closed pipe.
+#[macro_export]
+macro_rules! outln {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stdout(), $($arg)*);
+    }};
+}
+
 pub mod analysis;
 pub mod calibration_run;
 pub mod cli;

@@ -56,13 +56,13 @@ pub fn run(args: &AnalyzeArgs) -> Result<(), CliError> {
         .transpose()?;
     let problem = build_problem(robot, data, &args.model)?;
     let report = identifiability_of(&problem, args.noise_pos, args.noise_rot, validation.as_ref());
-    print!("{}", report.to_text());
+    crate::out!("{}", report.to_text());
     if let Some(json) = &args.json {
         let text = serde_json::to_string_pretty(&report).map_err(|e| CliError::Output(e.to_string()))?;
         let mut outputs = Outputs::new();
         outputs.add(json, text + "\n");
         outputs.commit()?;
-        println!("wrote {}", json.display());
+        crate::outln!("wrote {}", json.display());
     }
     Ok(())
 }

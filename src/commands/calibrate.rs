@@ -319,7 +319,7 @@ pub fn run(args: &CalibrateArgs) -> Result<(), CliError> {
     )?;
     run.record.notes.splice(0..0, notes);
     run.record.diagnostics.extend(diagnostics);
-    print!("{}", summary(&run));
+    crate::out!("{}", summary(&run));
     let mut outputs = Outputs::new();
     if let Some(json) = &args.json {
         let text = serde_json::to_string_pretty(&run).map_err(|e| CliError::Output(e.to_string()))?;
@@ -342,6 +342,6 @@ pub fn run(args: &CalibrateArgs) -> Result<(), CliError> {
     }
     outputs.add(&args.out, robot_toml::write(&calibrated));
     outputs.commit()?;
-    println!("wrote {}", args.out.display());
+    crate::outln!("wrote {}", args.out.display());
     Ok(())
 }

@@ -488,8 +488,8 @@ pub fn run(args: &CompareArgs) -> Result<(), CliError> {
         outputs.add(dir.join(name), contents);
     }
     outputs.commit()?;
-    print!("{}", console_summary(&comparison));
-    println!(
+    crate::out!("{}", console_summary(&comparison));
+    crate::outln!(
         "wrote {} and {} in {}/ ({} runs, {seconds:.1} s)",
         args.out.display(),
         names.join(", "),

@@ -45,6 +45,6 @@ pub fn run(args: &FkArgs) -> Result<(), CliError> {
         "position": [clean(pose.position.x), clean(pose.position.y), clean(pose.position.z)],
         "rotation": (0..3).map(|i| (0..3).map(|j| clean(pose.rotation[(i, j)])).collect::<Vec<_>>()).collect::<Vec<_>>(),
     });
-    println!("{json}");
+    crate::outln!("{json}");
     Ok(())
 }

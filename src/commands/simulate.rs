@@ -142,7 +142,7 @@ pub fn run(args: &SimulateArgs) -> Result<(), CliError> {
     );
     outputs.add(args.out.join("truth.toml"), robot_toml::write(&truth));
     outputs.commit()?;
-    println!(
+    crate::outln!(
         "wrote {0}/data.csv ({1} {2} measurements), {0}/validation.csv ({3}), {0}/truth.toml",
         args.out.display(),
         spec.poses,

@@ -16,7 +16,7 @@ pub struct SolversArgs {
 pub fn run(args: &SolversArgs) -> Result<(), CliError> {
     let all = registry::describe();
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&all).unwrap_or_default());
+        crate::outln!("{}", serde_json::to_string_pretty(&all).unwrap_or_default());
         return Ok(());
     }
     for solver in &all {
@@ -25,7 +25,7 @@ pub fn run(args: &SolversArgs) -> Result<(), CliError> {
             .iter()
             .map(|o| format!("{}={}", o.name, o.default))
             .collect();
-        println!("{:<12} {}  [{}]", solver.name, solver.summary, options.join(" "));
+        crate::outln!("{:<12} {}  [{}]", solver.name, solver.summary, options.join(" "));
     }
     Ok(())
 }

@@ -44,7 +44,7 @@ pub fn import(args: &ImportUrdfArgs) -> Result<(), CliError> {
     outputs.add(&args.out, robot_toml::write(&robot));
     outputs.commit()?;
     let joints = robot.num_joint_variables();
-    println!(
+    crate::outln!(
         "wrote {} ({} modules, {} joint variables q1..q{} in chain order)",
         args.out.display(),
         robot.modules.len(),
@@ -65,6 +65,6 @@ pub fn export(args: &ExportUrdfArgs) -> Result<(), CliError> {
     } else {
         ""
     };
-    println!("wrote {}: base_link to tip{note}", args.out.display());
+    crate::outln!("wrote {}: base_link to tip{note}", args.out.display());
     Ok(())
 }
