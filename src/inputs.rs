@@ -34,3 +34,24 @@ pub fn load_robot(arg: &str) -> Result<Robot, CliError> {
 pub fn load_dataset(path: &str, robot: &Robot) -> Result<Dataset, CliError> {
     Ok(measurements_csv::parse(&read_text(path)?, path, robot)?)
 }
+
+/// Identification data and, when given, validation data of the same kind for `robot`.
+pub fn load_data_and_validation(
+    data: &str,
+    validation: Option<&str>,
+    robot: &Robot,
+) -> Result<(Dataset, Option<Dataset>), CliError> {
+    let data = load_dataset(data, robot)?;
+    let validation = validation.map(|v| load_dataset(v, robot)).transpose()?;
+    if let Some(v) = &validation {
+        if v.kind != data.kind {
+            return Err(CliError::Usage(format!(
+                "--validation {} holds {} measurements, --data holds {}",
+                v.name,
+                v.kind.as_str(),
+                data.kind.as_str()
+            )));
+        }
+    }
+    Ok((data, validation))
+}

@@ -9,6 +9,9 @@
 //! prismatic module p = R_s(b + Δb + q ẑ): the yaw about the slide axis moves it by
 //! ẑ × b, constant, the same direction.
 
+mod common;
+
+use common::mrrcal;
 use mrrcal::analysis::identifiability_of;
 use mrrcal_problems::builtin;
 use mrrcal_problems::calibration::{CalibrationProblem, Weights};
@@ -21,7 +24,6 @@ use mrrcal_problems::simulate::{simulate, Noise, SimulationSpec};
 use mrrcal_solvers::identifiability::NEGLIGIBLE_COLUMN;
 use mrrcal_solvers::problem::{Jacobian, Matrix, Residuals, Vector};
 use nalgebra::Vector3;
-use std::process::{Command, Output};
 
 const BODY: [f64; 3] = [0.3, 0.1, 0.05];
 
@@ -143,13 +145,6 @@ fn cramer_rao_bound_and_predicted_validation_error_of_a_full_rank_case() {
         assert!((std / cov[(j_index, j_index)].sqrt() - 1.0).abs() < 1e-9);
     }
     assert!(report.to_markdown().contains("| numerical rank r | 6 of 6"));
-}
-
-fn mrrcal(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_mrrcal"))
-        .args(args)
-        .output()
-        .expect("the binary runs")
 }
 
 /// Rank of the column-scaled J by nalgebra's QR with column pivoting: |R_kk| above

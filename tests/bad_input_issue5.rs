@@ -3,15 +3,11 @@
 //! line and field, where the input has them) or the option, no panic, and no output
 //! left behind.
 
-use std::path::Path;
-use std::process::{Command, Output};
+mod common;
 
-fn mrrcal(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_mrrcal"))
-        .args(args)
-        .output()
-        .expect("the binary runs")
-}
+use common::{files_in, mrrcal};
+use std::path::Path;
+use std::process::Output;
 
 fn ok(o: Output) {
     assert!(
@@ -36,16 +32,6 @@ fn assert_bad_input(o: &Output, needles: &[&str]) {
     for n in needles {
         assert!(err.contains(n), "stderr lacks '{n}': {err}");
     }
-}
-
-/// The files in `dir` (sorted), to check that a failure wrote nothing.
-fn files_in(dir: &Path) -> Vec<String> {
-    let mut names: Vec<String> = std::fs::read_dir(dir)
-        .unwrap()
-        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
-        .collect();
-    names.sort();
-    names
 }
 
 fn data(name: &str) -> String {

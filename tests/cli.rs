@@ -2,46 +2,11 @@
 //! input of SPEC §3 plus malformed robot files, answered with an `error:` line naming
 //! the place, exit status 2, no panic, and no output left behind.
 
+mod common;
+
+use common::{assert_bad_input, files_in, mrrcal, stderr, stdout};
 use std::path::Path;
-use std::process::{Command, Output};
-
-fn mrrcal(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_mrrcal"))
-        .args(args)
-        .output()
-        .expect("the binary runs")
-}
-
-fn stdout(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stdout).into_owned()
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
-
-/// Exit 2, one `error:` line mentioning every `needle`, no panic or backtrace.
-fn assert_bad_input(o: &Output, needles: &[&str]) {
-    let err = stderr(o);
-    assert_eq!(o.status.code(), Some(2), "exit status; stderr: {err}");
-    assert!(err.starts_with("error:"), "stderr: {err}");
-    assert!(
-        !err.contains("panicked") && !err.contains("RUST_BACKTRACE"),
-        "stderr: {err}"
-    );
-    for n in needles {
-        assert!(err.contains(n), "stderr lacks '{n}': {err}");
-    }
-}
-
-fn files_in(dir: &Path) -> Vec<String> {
-    let mut names: Vec<String> = std::fs::read_dir(dir)
-        .unwrap()
-        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
-        .collect();
-    names.sort();
-    names
-}
+use std::process::Output;
 
 fn json_number(v: &serde_json::Value) -> f64 {
     v.as_f64().expect("a number")

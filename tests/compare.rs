@@ -5,28 +5,11 @@
 //!
 //! Kept fast with three trials and short GA budgets (`--opt ga.generations=30`).
 
+mod common;
+
+use common::{files_in, mrrcal, stderr};
 use std::path::Path;
 use std::process::{Command, Output};
-
-fn mrrcal(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_mrrcal"))
-        .args(args)
-        .output()
-        .expect("the binary runs")
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
-
-fn files_in(dir: &Path) -> Vec<String> {
-    let mut names: Vec<String> = std::fs::read_dir(dir)
-        .unwrap()
-        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
-        .collect();
-    names.sort();
-    names
-}
 
 /// Cheap budgets for the stochastic and derivative-free back ends.
 const CHEAP: &[&str] = &[

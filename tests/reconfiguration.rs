@@ -3,14 +3,10 @@
 //! (Fig. 7.2b) calibrates as in §7.3 (Fig. 7.5); and `calibrate --from` carries the
 //! modules' corrections into the new assembly and reports how much accuracy survives.
 
-use std::process::{Command, Output};
+mod common;
 
-fn mrrcal(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_mrrcal"))
-        .args(args)
-        .output()
-        .expect("the binary runs")
-}
+use common::mrrcal;
+use std::process::Output;
 
 fn ok(o: Output) -> String {
     assert!(

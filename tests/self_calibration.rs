@@ -4,15 +4,11 @@
 //! parameters; calibrate finds which by the identifiability analysis of the
 //! Jacobian, fixes them, and says so on stdout and in the run record.
 
-use std::path::Path;
-use std::process::{Command, Output};
+mod common;
 
-fn mrrcal(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_mrrcal"))
-        .args(args)
-        .output()
-        .expect("the binary runs")
-}
+use common::mrrcal;
+use std::path::Path;
+use std::process::Output;
 
 fn ok(o: Output) -> String {
     assert!(

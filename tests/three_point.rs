@@ -7,6 +7,9 @@
 //! calibrated and the true robot are compared at random joint values (tip position
 //! and orientation), so that different measurement kinds are scored alike.
 
+mod common;
+
+use common::mrrcal;
 use mrrcal_problems::builtin;
 use mrrcal_problems::calibration::{CalibrationProblem, Weights};
 use mrrcal_problems::io::robot_toml;
@@ -22,14 +25,7 @@ use mrrcal_solvers::registry::{self, SOLVER_NAMES};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use std::path::Path;
-use std::process::{Command, Output};
-
-fn mrrcal(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_mrrcal"))
-        .args(args)
-        .output()
-        .expect("the binary runs")
-}
+use std::process::Output;
 
 fn ok(o: Output) -> String {
     assert!(

@@ -6,19 +6,15 @@
 //! y and z, a tilted mount below the base, a camera branch, a continuous joint, two
 //! tool frames) and `tests/data/kuka_like.urdf` (axes −z, y, −x, a prismatic track).
 
+mod common;
+
+use common::mrrcal;
 use nalgebra::{Isometry3, Translation3, Unit, UnitQuaternion, Vector3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::collections::HashMap;
 use std::path::Path;
-use std::process::{Command, Output};
-
-fn mrrcal(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_mrrcal"))
-        .args(args)
-        .output()
-        .expect("the binary runs")
-}
+use std::process::Output;
 
 fn ok(o: Output) -> String {
     assert!(

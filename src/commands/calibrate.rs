@@ -6,7 +6,7 @@ use crate::calibration_run::{
 };
 use crate::cli::ModelArgs;
 use crate::error::CliError;
-use crate::inputs::{load_dataset, load_robot};
+use crate::inputs::{load_data_and_validation, load_robot};
 use crate::output::Outputs;
 use clap::Args;
 use mrrcal_problems::accuracy::accuracy;
@@ -245,22 +245,7 @@ pub fn run(args: &CalibrateArgs) -> Result<(), CliError> {
             reassemble(&nominal, &source).map_err(|m| CliError::Usage(format!("--from {from}: {m}")))?
         }
     };
-    let data = load_dataset(&args.data, &robot)?;
-    let validation = args
-        .validation
-        .as_deref()
-        .map(|v| load_dataset(v, &robot))
-        .transpose()?;
-    if let Some(v) = &validation {
-        if v.kind != data.kind {
-            return Err(CliError::Usage(format!(
-                "--validation {} holds {} measurements, --data holds {}",
-                v.name,
-                v.kind.as_str(),
-                data.kind.as_str()
-            )));
-        }
-    }
+    let (data, validation) = load_data_and_validation(&args.data, args.validation.as_deref(), &robot)?;
     let method = three_point_method(args, data.kind)?;
     let ProblemData {
         dataset: converted,

@@ -19,7 +19,7 @@ use crate::compare::study::{
 };
 use crate::compare::{run_study, trial, Comparison};
 use crate::error::CliError;
-use crate::inputs::{load_dataset, load_robot};
+use crate::inputs::{load_data_and_validation, load_robot};
 use crate::output::Outputs;
 use crate::report::{Report, RunCard};
 use clap::Args;
@@ -191,22 +191,7 @@ pub fn resolve_study(args: &CompareArgs) -> Result<Study, CliError> {
             let solvers = resolve(&solver_list(&default_list), &args.options, &[])?;
             let robot_arg = args.robot.as_deref().unwrap_or_default();
             let robot = load_robot(robot_arg)?;
-            let data_set = load_dataset(data, &robot)?;
-            let validation = args
-                .validation
-                .as_deref()
-                .map(|v| load_dataset(v, &robot))
-                .transpose()?;
-            if let Some(v) = &validation {
-                if v.kind != data_set.kind {
-                    return Err(CliError::Usage(format!(
-                        "--validation {} holds {} measurements, --data holds {}",
-                        v.name,
-                        v.kind.as_str(),
-                        data_set.kind.as_str()
-                    )));
-                }
-            }
+            let (data_set, validation) = load_data_and_validation(data, args.validation.as_deref(), &robot)?;
             let truth = args.truth.as_deref().map(load_robot).transpose()?;
             Ok(Study {
                 name: "files".into(),

@@ -1,0 +1,48 @@
+//! Helpers shared by the integration tests that drive the `mrrcal` binary.
+#![allow(dead_code)]
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+/// Run `mrrcal` with `args`.
+pub fn mrrcal(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_mrrcal"))
+        .args(args)
+        .output()
+        .expect("the binary runs")
+}
+
+/// Its stdout as text.
+pub fn stdout(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+/// Its stderr as text.
+pub fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// Bad input: exit 2, stderr starting `error:` and mentioning every `needle`, no
+/// panic or backtrace.
+pub fn assert_bad_input(o: &Output, needles: &[&str]) {
+    let err = stderr(o);
+    assert_eq!(o.status.code(), Some(2), "exit status; stderr: {err}");
+    assert!(err.starts_with("error:"), "stderr: {err}");
+    assert!(
+        !err.contains("panicked") && !err.contains("RUST_BACKTRACE"),
+        "stderr: {err}"
+    );
+    for n in needles {
+        assert!(err.contains(n), "stderr lacks '{n}': {err}");
+    }
+}
+
+/// The files in `dir`, sorted: to check that a failure wrote nothing.
+pub fn files_in(dir: &Path) -> Vec<String> {
+    let mut names: Vec<String> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    names.sort();
+    names
+}
