@@ -5,17 +5,9 @@
 
 mod common;
 
-use common::{files_in, mrrcal};
+use common::{files_in, mrrcal, ok};
 use std::path::Path;
 use std::process::Output;
-
-fn ok(o: Output) {
-    assert!(
-        o.status.success(),
-        "stderr: {}",
-        String::from_utf8_lossy(&o.stderr)
-    );
-}
 
 /// Exit 2, an `error:` first line holding every needle, no panic or backtrace.
 fn assert_bad_input(o: &Output, needles: &[&str]) {

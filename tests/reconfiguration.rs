@@ -5,21 +5,7 @@
 
 mod common;
 
-use common::mrrcal;
-use std::process::Output;
-
-fn ok(o: Output) -> String {
-    assert!(
-        o.status.success(),
-        "stderr: {}",
-        String::from_utf8_lossy(&o.stderr)
-    );
-    String::from_utf8_lossy(&o.stdout).into_owned()
-}
-
-fn json(path: &str) -> serde_json::Value {
-    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
-}
+use common::{json, mrrcal, ok};
 
 /// `mrrcal fk` as 12 numbers (position, then the rotation row by row).
 fn fk(robot: &str, q: &str) -> Vec<f64> {
@@ -134,7 +120,7 @@ fn ga_on_the_reconfigured_mrr1_reaches_the_fitness_of_fig_7_5() {
         "--json",
         &d("ga.json"),
     ]));
-    let run = json(&d("ga.json"));
+    let run = json(d("ga.json"));
     let history = run["record"]["history"].as_array().unwrap();
     let best = |i: usize| history[i]["extra"]["best-fitness"].as_f64().unwrap();
     let (first, last) = (best(0), best(history.len() - 1));

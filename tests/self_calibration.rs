@@ -6,22 +6,8 @@
 
 mod common;
 
-use common::mrrcal;
+use common::{json, mrrcal, ok};
 use std::path::Path;
-use std::process::Output;
-
-fn ok(o: Output) -> String {
-    assert!(
-        o.status.success(),
-        "stderr: {}",
-        String::from_utf8_lossy(&o.stderr)
-    );
-    String::from_utf8_lossy(&o.stdout).into_owned()
-}
-
-fn json(path: &Path) -> serde_json::Value {
-    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
-}
 
 /// The parameter names of the "fixed N parameters the data cannot see: a, b, …" note.
 fn fixed_names(note: &str) -> Vec<String> {

@@ -9,7 +9,7 @@
 
 mod common;
 
-use common::mrrcal;
+use common::{mrrcal, ok};
 use mrrcal_problems::builtin;
 use mrrcal_problems::calibration::{CalibrationProblem, Weights};
 use mrrcal_problems::io::robot_toml;
@@ -25,16 +25,6 @@ use mrrcal_solvers::registry::{self, SOLVER_NAMES};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use std::path::Path;
-use std::process::Output;
-
-fn ok(o: Output) -> String {
-    assert!(
-        o.status.success(),
-        "stderr: {}",
-        String::from_utf8_lossy(&o.stderr)
-    );
-    String::from_utf8_lossy(&o.stdout).into_owned()
-}
 
 fn robot_file(path: &Path) -> Robot {
     let name = path.to_str().unwrap();

@@ -46,3 +46,14 @@ pub fn files_in(dir: &Path) -> Vec<String> {
     names.sort();
     names
 }
+
+/// Assert that the run succeeded; its stdout.
+pub fn ok(o: Output) -> String {
+    assert!(o.status.success(), "stderr: {}", stderr(&o));
+    stdout(&o)
+}
+
+/// A JSON file, parsed.
+pub fn json(path: impl AsRef<Path>) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
+}
