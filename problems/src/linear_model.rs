@@ -74,7 +74,7 @@
 
 use crate::calibration::CalibrationProblem;
 use crate::kinematics::{Chain, LinkFrame, Pose};
-use crate::measurement::{MeasurementKind, Observation};
+use crate::measurement::Observation;
 use crate::rotation::{
     orthogonality_loss, pry_from_matrix, pry_matrix, pry_rate_matrix, skew, vect, PryInverse,
 };
@@ -231,17 +231,10 @@ impl<'a> RobotLinearModel<'a> {
                 Slot { group, component }
             })
             .collect();
-        let error_model = match config.error_model {
-            ErrorModel::Auto => match problem.dataset().kind {
-                MeasurementKind::Position | MeasurementKind::Distance => ErrorModel::Position,
-                MeasurementKind::Pose | MeasurementKind::ThreePoint => ErrorModel::FullPose,
-            },
-            chosen => chosen,
-        };
         let mut rows = Vec::with_capacity(problem.dataset().measurements.len());
         let mut row_kinds = Vec::new();
         for m in &problem.dataset().measurements {
-            let measured = measured(problem, &m.observation, error_model).map_err(|reason| {
+            let measured = measured(problem, &m.observation, config.error_model).map_err(|reason| {
                 ProblemError::Evaluation(format!("{}: line {}: {reason}", problem.dataset().name, m.line))
             })?;
             let offset = row_kinds.len();
@@ -514,19 +507,20 @@ fn measured<'a>(
              use the position error model (Eq. 4.5, error-model=position)"
         )
     };
+    // `auto` is full pose where the observation has an orientation, position otherwise.
+    use ErrorModel::{Auto, FullPose, Position};
     Ok(match (observation, error_model) {
-        (_, ErrorModel::Auto) => unreachable!("resolved from the data kind when the model is built"),
-        (Observation::Position(p), ErrorModel::Position) => Measured::Position(*p),
-        (Observation::Position(_), ErrorModel::FullPose) => return Err(no_orientation("position")),
-        (Observation::Distance { .. }, ErrorModel::FullPose) => return Err(no_orientation("distance")),
-        (Observation::Distance { q_b, distance }, ErrorModel::Position) => Measured::Distance {
+        (Observation::Position(p), Position | Auto) => Measured::Position(*p),
+        (Observation::Position(_), FullPose) => return Err(no_orientation("position")),
+        (Observation::Distance { .. }, FullPose) => return Err(no_orientation("distance")),
+        (Observation::Distance { q_b, distance }, Position | Auto) => Measured::Distance {
             q_b,
             distance: *distance,
         },
-        (Observation::Pose { position, .. }, ErrorModel::Position) => Measured::Position(*position),
-        (Observation::Pose { position, rotation }, ErrorModel::FullPose) => pose(*position, *rotation),
-        (Observation::ThreePoint(points), ErrorModel::Position) => Measured::Points(*points),
-        (Observation::ThreePoint(points), ErrorModel::FullPose) => {
+        (Observation::Pose { position, .. }, Position) => Measured::Position(*position),
+        (Observation::Pose { position, rotation }, FullPose | Auto) => pose(*position, *rotation),
+        (Observation::ThreePoint(points), Position) => Measured::Points(*points),
+        (Observation::ThreePoint(points), FullPose | Auto) => {
             let target = problem
                 .robot()
                 .target
