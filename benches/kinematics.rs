@@ -4,33 +4,14 @@
 //! measurements ≤ 20 µs. The merit (the GA's fitness, Eq. 5.3–5.4) is the GA's inner loop. Quick mode (as CI runs it):
 //! `cargo bench --workspace -- --warm-up-time 1 --measurement-time 2`.
 
+mod common;
+
+use common::mrr1_problem;
 use criterion::{criterion_group, criterion_main, Criterion};
-use mrrcal_problems::builtin;
-use mrrcal_problems::calibration::{CalibrationProblem, Weights};
 use mrrcal_problems::kinematics::Chain;
-use mrrcal_problems::measurement::MeasurementKind;
-use mrrcal_problems::params::ParameterLayout;
-use mrrcal_problems::simulate::{simulate, Noise, SimulationSpec};
 use mrrcal_solvers::problem::{Jacobian, Merit, Residuals, Vector};
 use std::hint::black_box;
 use std::time::Duration;
-
-/// 50 noise-free MRR-1 pose measurements of the Table 6.3 errors.
-fn mrr1_problem() -> CalibrationProblem {
-    let nominal = builtin::mrr1();
-    let spec = SimulationSpec {
-        kind: MeasurementKind::Pose,
-        poses: 50,
-        validation_poses: 0,
-        error_sigma: 0.0,
-        base_errors: false,
-        noise: Noise::default(),
-        seed: 1,
-    };
-    let sim = simulate(&nominal, Some(builtin::table_6_3_errors()), &spec).expect("MRR-1 simulates");
-    let layout = ParameterLayout::new(nominal.modules.len(), false, &[]).expect("no fixed parameters");
-    CalibrationProblem::new(nominal, layout, sim.data, Weights::default()).expect("data fit MRR-1")
-}
 
 fn kinematics(c: &mut Criterion) {
     let problem = mrr1_problem();

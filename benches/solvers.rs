@@ -9,23 +9,17 @@
 //! the parameters that `select_identifiable` leaves out, as `calibrate` can.
 //! Quick mode (as CI runs it): `cargo bench --workspace -- --warm-up-time 1 --measurement-time 2`.
 
+mod common;
+
+use common::{mrr1_problem, mrr1_problem_fixing};
 use criterion::{criterion_group, criterion_main, Criterion};
-use mrrcal_problems::builtin;
-use mrrcal_problems::calibration::{CalibrationProblem, Weights};
-use mrrcal_problems::measurement::MeasurementKind;
-use mrrcal_problems::params::ParameterLayout;
-use mrrcal_problems::simulate::{simulate, Noise, SimulationSpec};
+use mrrcal_problems::calibration::CalibrationProblem;
 use mrrcal_solvers::identifiability::{select_identifiable, DEFAULT_RANK_TOLERANCE};
 use mrrcal_solvers::options::{parse_assignments, OptionMap};
 use mrrcal_solvers::problem::{Jacobian, Residuals, Vector};
 use mrrcal_solvers::registry;
 use std::hint::black_box;
 use std::time::Duration;
-
-/// 50 noise-free MRR-1 pose measurements of the Table 6.3 errors.
-fn mrr1_problem() -> CalibrationProblem {
-    mrr1_problem_fixing(&[])
-}
 
 /// The same with the parameters outside `select_identifiable` fixed.
 fn well_posed(problem: &CalibrationProblem) -> CalibrationProblem {
@@ -41,22 +35,6 @@ fn well_posed(problem: &CalibrationProblem) -> CalibrationProblem {
         .map(|(_, p)| p.name)
         .collect();
     mrr1_problem_fixing(&fixed)
-}
-
-fn mrr1_problem_fixing(fixed: &[String]) -> CalibrationProblem {
-    let nominal = builtin::mrr1();
-    let spec = SimulationSpec {
-        kind: MeasurementKind::Pose,
-        poses: 50,
-        validation_poses: 0,
-        error_sigma: 0.0,
-        base_errors: false,
-        noise: Noise::default(),
-        seed: 1,
-    };
-    let sim = simulate(&nominal, Some(builtin::table_6_3_errors()), &spec).expect("MRR-1 simulates");
-    let layout = ParameterLayout::new(nominal.modules.len(), false, fixed).expect("valid fixed parameters");
-    CalibrationProblem::new(nominal, layout, sim.data, Weights::default()).expect("data fit MRR-1")
 }
 
 /// The back ends and their options (the GA as the goal states: 50 × 250).
