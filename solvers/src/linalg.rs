@@ -12,9 +12,13 @@
 use crate::problem::Matrix;
 
 /// A thin singular value decomposition A = U diag(σ) Vᵀ of an m×n matrix, k = min(m, n).
+///
+/// Where σᵢ is round-off, σᵢ ≤ ε‖A‖_F, its singular vector on the longer side (U's
+/// column for a tall or square A, V's for a wide one) is zero: such a σᵢ says only
+/// that it is that small, and its vector would be noise.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Svd {
-    /// Left singular vectors, m×k, orthonormal columns (a column is zero where σ = 0).
+    /// Left singular vectors, m×k, orthonormal columns.
     pub u: Matrix,
     /// The k singular values, in descending order.
     pub singular_values: Vec<f64>,
@@ -78,6 +82,17 @@ pub fn svd(a: Matrix) -> Option<Svd> {
     }
 }
 
+/// The singular values and right singular vectors V of [`svd`], without U: cheaper
+/// for a tall A, whose U needs the QR preconditioner's Q formed explicitly (for a
+/// 300×18 Jacobian about a third of the time). For rank decisions and null spaces.
+pub fn right_singular_vectors(a: Matrix) -> Option<(Vec<f64>, Matrix)> {
+    let (m, n) = a.shape();
+    if n > 0 && m >= 2 * n {
+        return jacobi(a.qr().r()).map(|(_, singular_values, v)| (singular_values, v));
+    }
+    svd(a).map(|s| (s.singular_values, s.v))
+}
+
 /// Sweeps of [`svd`] before it gives up; it converges quadratically and needs well
 /// under 20 in double precision.
 pub const MAX_SWEEPS: usize = 100;
@@ -92,19 +107,34 @@ fn jacobi(mut a: Matrix) -> Option<(Matrix, Vec<f64>, Matrix)> {
     // Squared column norms, recomputed (from the column, exactly as for every pair
     // before this cache) only for the two columns a rotation changed.
     let mut norms2: Vec<f64> = a.column_iter().map(|c| c.norm_squared()).collect();
+    // A column of squared norm ≤ (ε‖A‖_F)² is round-off (its singular value is below
+    // what a backward-stable input resolves, e.g. the null space of a rank-deficient
+    // Jacobian after QR): rotating it against the others only shrinks it towards
+    // underflow, sweep after sweep (half the sweeps on MRR-1's rank-12 Jacobian).
+    let round_off = f64::EPSILON * f64::EPSILON * norms2.iter().sum::<f64>();
     let mut converged = false;
     for _ in 0..MAX_SWEEPS {
         let mut rotated = false;
         for p in 0..n {
             for q in p + 1..n {
                 let (alpha, beta) = (norms2[p], norms2[q]);
+                if alpha <= round_off || beta <= round_off {
+                    continue;
+                }
                 let gamma = a.column(p).dot(&a.column(q));
                 if gamma.abs() <= f64::EPSILON * (alpha * beta).sqrt() {
                     continue;
                 }
                 // The rotation that zeroes the (p, q) entry of AᵀA (Golub & Van Loan §8.5).
                 let zeta = (beta - alpha) / (2.0 * gamma);
-                let t = zeta.signum() / (zeta.abs() + zeta.hypot(1.0));
+                // √(1 + ζ²) without libm's slower hypot; beyond 1e150 it is |ζ| (ζ² would
+                // overflow), and t = 1/(2ζ) to working precision.
+                let root = if zeta.abs() < 1e150 {
+                    (1.0 + zeta * zeta).sqrt()
+                } else {
+                    zeta.abs()
+                };
+                let t = zeta.signum() / (zeta.abs() + root);
                 if t == 0.0 {
                     // ζ overflowed: a column of round-off, so small (norm below ~1e-154)
                     // that its squared norm underflows, faces a normal one. The rotation
@@ -135,7 +165,7 @@ fn jacobi(mut a: Matrix) -> Option<(Matrix, Vec<f64>, Matrix)> {
     let mut u = Matrix::zeros(a.nrows(), n);
     let mut v_sorted = Matrix::zeros(n, n);
     for (to, &from) in order.iter().enumerate() {
-        if norms[from] > 0.0 {
+        if norms[from] * norms[from] > round_off {
             u.set_column(to, &(a.column(from) / norms[from]));
         }
         v_sorted.set_column(to, &v.column(from));
@@ -249,8 +279,13 @@ mod tests {
             let reconstructed =
                 &s.u * Matrix::from_diagonal(&s.singular_values.clone().into()) * s.v.transpose();
             assert!((reconstructed - &a).norm() < 1e-14);
+            // σ₄ = 0 is round-off: its vector on the longer side is zero.
             let k = m.min(n);
-            assert!((s.v.transpose() * &s.v - Matrix::identity(k, k)).norm() < 1e-14);
+            let (long, short) = if m >= n { (&s.u, &s.v) } else { (&s.v, &s.u) };
+            assert!((short.transpose() * short - Matrix::identity(k, k)).norm() < 1e-14);
+            let kept = long.columns(0, 3);
+            assert!((kept.transpose() * kept - Matrix::identity(3, 3)).norm() < 1e-14);
+            assert_eq!(long.column(3).norm(), 0.0);
         }
     }
 
