@@ -200,9 +200,10 @@ fn reconfigured_mrr1_calibrates_with_lm_and_ga() {
 /// by a centimetre. A calibration in the original order carries over only what the
 /// original assembly could see: with --auto-fix (the invisible combinations left at
 /// nominal) the reassembled model starts well ahead of the nominal one, and
-/// re-identification finishes the job. Without --auto-fix the solver's drift along the
-/// invisible combinations (MRR-1's three parallel axes: 6 of 18) does not carry over
-/// at all, and calibrate warns about it.
+/// re-identification finishes the job. Without --auto-fix the share of the invisible
+/// combinations (MRR-1's three parallel axes: 6 of 18) is the solver's choice (for
+/// `lm`, none beyond the start: it steps in the identifiable subspace), and calibrate
+/// warns that such a model's modules may not carry over.
 #[test]
 fn module_corrections_survive_reassembly() {
     let dir = tempfile::tempdir().unwrap();
@@ -263,9 +264,9 @@ fn module_corrections_survive_reassembly() {
         (stdout, json(&record), std::fs::read_to_string(&out).unwrap())
     };
     let number = |v: &serde_json::Value| v.as_f64().unwrap();
-    // Without --auto-fix the solver moves along the combinations the original assembly
-    // cannot see (MRR-1's parallel axes), and calibrate warns that such a model's
-    // modules may not carry over.
+    // Without --auto-fix the solver chooses the share of the combinations the original
+    // assembly cannot see (MRR-1's parallel axes), and calibrate warns that such a
+    // model's modules may not carry over.
     let warned = ok(mrrcal(&[
         "calibrate",
         "--robot",

@@ -10,8 +10,9 @@ use mrrcal_problems::measurement::{Dataset, Measurement, MeasurementKind, Observ
 use mrrcal_problems::params::ParameterLayout;
 use mrrcal_problems::robot::{Base, Module, Robot};
 use mrrcal_problems::simulate::{simulate, Noise, Simulation, SimulationSpec};
+use mrrcal_solvers::identifiability::{analyze, DEFAULT_RANK_TOLERANCE};
 use mrrcal_solvers::options::OptionMap;
-use mrrcal_solvers::problem::{Merit, Vector};
+use mrrcal_solvers::problem::{Jacobian, Merit, Vector};
 use nalgebra::Vector3;
 
 fn case(
@@ -67,6 +68,38 @@ fn derivative_back_ends_reach_the_exact_model_on_noise_free_mrr1() {
         );
         assert!(!run.failed, "{solver}: {:?}", run.record.termination);
     }
+}
+
+/// MRR-1 from pose data has rank 12 of 18. `lm` steps only in the identifiable
+/// subspace of the start: every combination `analyze` finds invisible there keeps its
+/// start value (0) exactly, and LM converges like Gauss–Newton (MINPACK over all 18
+/// took 18 iterations, converging linearly while parameters drifted to 0.25 m).
+#[test]
+fn lm_leaves_the_invisible_combinations_at_the_start_and_converges_quadratically() {
+    let (problem, sim) = mrr1_table_6_3();
+    let x0 = Vector::zeros(problem.layout().len());
+    let analysis = analyze(
+        &problem.jacobian(&x0).unwrap(),
+        &problem
+            .layout()
+            .parameters()
+            .into_iter()
+            .map(|p| p.name)
+            .collect::<Vec<_>>(),
+        DEFAULT_RANK_TOLERANCE,
+    );
+    assert_eq!((analysis.rank, analysis.num_params), (12, 18));
+    let run = calibrate(&problem, "lm", &OptionMap::new(), &x0, 1, Some(&sim.validation)).unwrap();
+    let x = Vector::from_column_slice(&run.record.parameters);
+    for i in analysis.rank..analysis.num_params {
+        let c = Vector::from_vec(analysis.singular_direction_coefficients(i));
+        let moved = c.dot(&x).abs();
+        assert!(moved < 1e-15, "invisible direction {i} moved by {moved:e}");
+    }
+    assert!(run.validation.unwrap().after.rms_position < 1e-9);
+    assert!(run.record.iterations <= 6, "{} iterations", run.record.iterations);
+    // The identifiable part alone accounts for errors of millimetres.
+    assert!(x.amax() < 0.02, "largest correction {}", x.amax());
 }
 
 #[test]

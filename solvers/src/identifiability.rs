@@ -45,7 +45,7 @@
 //!   (c in the row space of J) have a meaningful variance cᵀ Cov c; it is the same for
 //!   every generalised inverse.
 
-use crate::linalg::{pivoted_qr, svd};
+use crate::linalg::{pivoted_qr, right_singular_vectors, svd};
 use crate::problem::Matrix;
 use serde::Serialize;
 use std::fmt;
@@ -256,16 +256,35 @@ fn decompose(jacobian: &Matrix, rank_tolerance: f64) -> Option<Decomposition> {
         return None;
     }
     let (scaled, scales) = scaled(jacobian);
-    let decomposition = svd(scaled)?;
-    let sigma = decomposition.singular_values;
+    let (mut sigma, v) = right_singular_vectors(scaled)?;
+    // A J of m < n rows has at most m non-zero singular values; the computed rest
+    // (of the zero rows `scaled` appends) are round-off.
+    for s in sigma.iter_mut().skip(jacobian.nrows()) {
+        *s = 0.0;
+    }
     let cutoff = rank_tolerance * sigma.first().copied().unwrap_or(0.0);
     let rank = sigma.iter().take_while(|&&s| s > 0.0 && s > cutoff).count();
     Some(Decomposition {
         scales,
         singular_values: sigma,
-        v: decomposition.v,
+        v,
         rank,
     })
+}
+
+/// A basis B = D⁻¹[v₁ … vᵣ] (n×r, unscaled parameters) of the directions J can see,
+/// the rank r decided on the column-scaled J as in [`analyze`]. Steps x = x₀ + B z
+/// span the complement of the null space of J that is orthogonal to it in the scaled
+/// coordinates y = D x, so a step B z is the one of least scaled norm among those with
+/// its first-order effect J B z; and J B = [σ₁u₁ … σᵣuᵣ] has orthogonal columns.
+/// `None` if J is not finite or its SVD does not converge.
+pub fn identifiable_basis(jacobian: &Matrix, rank_tolerance: f64) -> Option<Matrix> {
+    let d = decompose(jacobian, rank_tolerance)?;
+    let mut basis = d.v.columns(0, d.rank).into_owned();
+    for (j, s) in d.scales.iter().enumerate() {
+        basis.row_mut(j).unscale_mut(*s);
+    }
+    Some(basis)
 }
 
 /// Orthonormal basis of the columns of a tall `x` of full column rank (n×k, k ≤ n).

@@ -7,10 +7,10 @@ use common::{log_relative_error, Misra1a, Rosenbrock};
 use mrrcal_solvers::backend::{read_options, run_backend};
 use mrrcal_solvers::error::SolverError;
 use mrrcal_solvers::evaluation::{Counters, Evaluator};
-use mrrcal_solvers::lm::{minimize, Lm, Options};
+use mrrcal_solvers::lm::{minimize, Lm, Options, StepSpace};
 use mrrcal_solvers::options::OptionMap;
 use mrrcal_solvers::problem::{half_squared_norm, Jacobian, Matrix, ProblemError, Residuals, Vector};
-use mrrcal_solvers::record::TerminationStatus;
+use mrrcal_solvers::record::{RunRecord, TerminationStatus};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 fn options(items: &[(&str, &str)]) -> OptionMap {
@@ -20,20 +20,25 @@ fn options(items: &[(&str, &str)]) -> OptionMap {
         .collect()
 }
 
+/// `lm` from `start` on Misra1a: converged, to 6 significant digits of the certified values.
+fn misra1a_certified_from(start: &Vector) -> RunRecord {
+    let record = run_backend::<Lm, _>(&OptionMap::new(), &Misra1a::new(), start, 0).unwrap();
+    assert_eq!(
+        record.termination.status,
+        TerminationStatus::Converged,
+        "{record:?}"
+    );
+    for (estimate, certified) in record.parameters.iter().zip(Misra1a::CERTIFIED) {
+        let lre = log_relative_error(*estimate, certified);
+        assert!(lre >= 6.0, "start {start}: {estimate} vs {certified}: LRE {lre}");
+    }
+    record
+}
+
 #[test]
 fn misra1a_from_both_nist_starts_reaches_the_certified_values() {
-    let problem = Misra1a::new();
     for start in [Misra1a::start1(), Misra1a::start2()] {
-        let record = run_backend::<Lm, _>(&OptionMap::new(), &problem, &start, 0).unwrap();
-        assert_eq!(
-            record.termination.status,
-            TerminationStatus::Converged,
-            "{record:?}"
-        );
-        for (estimate, certified) in record.parameters.iter().zip(Misra1a::CERTIFIED) {
-            let lre = log_relative_error(*estimate, certified);
-            assert!(lre >= 6.0, "start {start}: {estimate} vs {certified}: LRE {lre}");
-        }
+        let record = misra1a_certified_from(&start);
         let cost_lre = log_relative_error(record.final_cost, Misra1a::CERTIFIED_RSS / 2.0);
         assert!(
             cost_lre >= 6.0,
@@ -86,39 +91,49 @@ impl<P: Jacobian> Jacobian for Counting<'_, P> {
 #[test]
 fn counts_and_history_match_what_the_problem_saw() {
     let misra = Misra1a::new();
-    let problem = Counting {
-        inner: &misra,
-        residuals: AtomicUsize::new(0),
-        jacobians: AtomicUsize::new(0),
-    };
-    let counters = Counters::default();
-    let evaluator = Evaluator::new(&problem, &counters);
-    let outcome = minimize(&evaluator, &Misra1a::start1(), &Options::default()).unwrap();
-    let history = evaluator.take_history();
-    // `record_cost` uses costs the back end already had: the framework's uncounted
-    // evaluations are the only other calls, and there are none here.
-    assert_eq!(
-        counters.residual_evaluations(),
-        problem.residuals.load(Ordering::Relaxed)
-    );
-    assert_eq!(
-        counters.jacobian_evaluations(),
-        problem.jacobians.load(Ordering::Relaxed)
-    );
-    assert_eq!(outcome.iterations, counters.jacobian_evaluations());
-    assert!(counters.residual_evaluations() > outcome.iterations);
-    // One entry per Jacobian evaluation, plus possibly the final iterate.
-    assert!(history.len() == outcome.iterations || history.len() == outcome.iterations + 1);
-    for (k, entry) in history.iter().enumerate() {
-        assert_eq!(entry.iteration, k);
-        assert_eq!(entry.jacobian_evaluations, k);
+    for step_space in [StepSpace::Identifiable, StepSpace::Full] {
+        let problem = Counting {
+            inner: &misra,
+            residuals: AtomicUsize::new(0),
+            jacobians: AtomicUsize::new(0),
+        };
+        let counters = Counters::default();
+        let evaluator = Evaluator::new(&problem, &counters);
+        let options = Options {
+            step_space,
+            ..Options::default()
+        };
+        let outcome = minimize(&evaluator, &Misra1a::start1(), &options).unwrap();
+        let history = evaluator.take_history();
+        // `record_cost` uses costs the back end already had: the framework's uncounted
+        // evaluations are the only other calls, and there are none here.
+        assert_eq!(
+            counters.residual_evaluations(),
+            problem.residuals.load(Ordering::Relaxed)
+        );
+        assert_eq!(
+            counters.jacobian_evaluations(),
+            problem.jacobians.load(Ordering::Relaxed)
+        );
+        // Misra1a has full rank: no subspace, one Jacobian per iteration either way.
+        assert_eq!(outcome.iterations, counters.jacobian_evaluations());
+        assert!(counters.residual_evaluations() > outcome.iterations);
+        // One entry per Jacobian evaluation, plus possibly the final iterate. With
+        // `Identifiable` the Jacobian at the start is evaluated (to be analysed) before
+        // the residuals there, so it is counted in the first entry.
+        let analysed_first = usize::from(step_space == StepSpace::Identifiable);
+        assert!(history.len() == outcome.iterations || history.len() == outcome.iterations + 1);
+        for (k, entry) in history.iter().enumerate() {
+            assert_eq!(entry.iteration, k);
+            assert_eq!(entry.jacobian_evaluations, k.max(analysed_first));
+        }
+        let start_cost = half_squared_norm(&misra.residuals(&Misra1a::start1()).unwrap());
+        assert_eq!(history[0].cost, start_cost);
+        let final_cost = half_squared_norm(&misra.residuals(&outcome.x).unwrap());
+        assert_eq!(history.last().unwrap().cost, final_cost);
+        // MINPACK accepts only steps that reduce the cost: the accepted iterates descend.
+        assert!(history.windows(2).all(|w| w[1].cost <= w[0].cost));
     }
-    let start_cost = half_squared_norm(&misra.residuals(&Misra1a::start1()).unwrap());
-    assert_eq!(history[0].cost, start_cost);
-    let final_cost = half_squared_norm(&misra.residuals(&outcome.x).unwrap());
-    assert_eq!(history.last().unwrap().cost, final_cost);
-    // MINPACK accepts only steps that reduce the cost: the accepted iterates descend.
-    assert!(history.windows(2).all(|w| w[1].cost <= w[0].cost));
 }
 
 #[test]
@@ -153,6 +168,8 @@ fn invalid_and_unknown_options_are_rejected_before_any_work() {
         ("stepbound", "0"),
         ("patience", "0"),
         ("scale-diag", "yes"),
+        ("subspace", "some"),
+        ("rank-tolerance", "-1e-8"),
     ] {
         match read_options::<Lm>(&options(&[(name, value)])) {
             Err(SolverError::InvalidOption { option, .. }) => assert_eq!(option, name),
@@ -165,7 +182,7 @@ fn invalid_and_unknown_options_are_rejected_before_any_work() {
     ));
     let (parsed, used) = read_options::<Lm>(&OptionMap::new()).unwrap();
     assert_eq!(parsed, Options::default());
-    assert_eq!(used.len(), 6);
+    assert_eq!(used.len(), 8);
     let (parsed, _) = read_options::<Lm>(&options(&[("scale-diag", "false"), ("patience", "7")])).unwrap();
     assert!(!parsed.scale_diag);
     assert_eq!(parsed.patience, 7);
@@ -280,4 +297,68 @@ fn a_non_finite_trial_step_is_rejected_and_the_run_recovers() {
         "{:?}",
         outcome.notes
     );
+}
+
+/// rᵢ = exp((a + b)tᵢ) − exp(0.5 tᵢ): only a + b is identifiable, everywhere.
+struct SumOnly;
+
+const SUM_ONLY_T: [f64; 5] = [0.0, 0.5, 1.0, 1.5, 2.0];
+
+impl Residuals for SumOnly {
+    fn num_params(&self) -> usize {
+        2
+    }
+    fn num_residuals(&self) -> usize {
+        SUM_ONLY_T.len()
+    }
+    fn residuals(&self, x: &Vector) -> Result<Vector, ProblemError> {
+        Ok(Vector::from_iterator(
+            SUM_ONLY_T.len(),
+            SUM_ONLY_T
+                .iter()
+                .map(|t| ((x[0] + x[1]) * t).exp() - (0.5 * t).exp()),
+        ))
+    }
+}
+
+impl Jacobian for SumOnly {
+    fn jacobian(&self, x: &Vector) -> Result<Matrix, ProblemError> {
+        Ok(Matrix::from_fn(SUM_ONLY_T.len(), 2, |i, _| {
+            SUM_ONLY_T[i] * ((x[0] + x[1]) * SUM_ONLY_T[i]).exp()
+        }))
+    }
+}
+
+#[test]
+fn steps_stay_in_the_identifiable_subspace_of_a_rank_deficient_problem() {
+    let counters = Counters::default();
+    let evaluator = Evaluator::new(&SumOnly, &counters);
+    let x0 = Vector::from_vec(vec![0.3, -0.1]);
+    let outcome = minimize(&evaluator, &x0, &Options::default()).unwrap();
+    assert_eq!(outcome.termination.status, TerminationStatus::Converged);
+    let (a, b) = (outcome.x[0], outcome.x[1]);
+    assert!((a + b - 0.5).abs() < 1e-12, "a + b = {}", a + b);
+    // The invisible difference keeps its start value; the step is the least-norm one.
+    assert!((a - b - 0.4).abs() < 1e-15, "a - b = {}", a - b);
+    assert!(
+        outcome.notes.iter().any(|n| n.contains("1 of 2 directions")),
+        "{:?}",
+        outcome.notes
+    );
+}
+
+#[test]
+fn a_direction_invisible_only_at_the_start_is_taken_up_once_it_can_be_seen() {
+    // At b₁ = 0 the model b₁(1 − exp(−b₂x)) does not depend on b₂: rank 1 of 2. Once
+    // b₁ is fitted, b₂ is visible and LM continues in both to the certified values.
+    let record = misra1a_certified_from(&Vector::from_vec(vec![0.0, 5e-4]));
+    assert!(
+        record
+            .notes
+            .iter()
+            .any(|n| n.contains("the Jacobian saw 2 directions, 1 before")),
+        "{:?}",
+        record.notes
+    );
+    assert!(record.history.windows(2).all(|w| w[1].cost <= w[0].cost));
 }

@@ -15,16 +15,19 @@
 //!   the Jacobian is taken, with the cost ½‖r‖² of the residual evaluation the crate
 //!   made there (the crate always evaluates r before J at a new iterate), so no extra
 //!   evaluation is made.
+//! - Subspace steps: with a [`Subspace`] the crate's parameters are coordinates z of
+//!   x = x₀ + B z, and it sees the Jacobian J B; the problem is evaluated at x.
 
 use crate::evaluation::Evaluator;
-use crate::problem::{half_squared_norm, Jacobian, Matrix, Vector};
+use crate::problem::{half_squared_norm, Jacobian, Matrix, ProblemError, Vector};
 use crate::record::{Termination, TerminationStatus};
 use levenberg_marquardt::LeastSquaresProblem;
 use nalgebra::storage::Owned;
 use nalgebra::Dyn;
 use std::cell::RefCell;
 
-/// What the adapter saw during one minimisation.
+/// What the adapter saw during one minimisation (over all its rounds: handed from
+/// one round's adapter to the next).
 #[derive(Debug, Default)]
 pub(super) struct Observed {
     /// Jacobian evaluations, i.e. iterations.
@@ -41,23 +44,65 @@ pub(super) struct Observed {
     pub jacobian_failure: Option<Termination>,
     /// Parameters of the last history entry.
     pub recorded_at: Option<Vector>,
+    /// With a subspace: the problem's whole Jacobian at `recorded_at`, if it was finite.
+    pub jacobian_at_record: Option<Matrix>,
+}
+
+/// The affine subspace x = origin + basis·z of the problem's parameters the crate
+/// searches.
+pub(super) struct Subspace {
+    pub origin: Vector,
+    /// n×r, full column rank.
+    pub basis: Matrix,
+}
+
+impl Subspace {
+    fn point(&self, z: &Vector) -> Vector {
+        &self.origin + &self.basis * z
+    }
 }
 
 /// [`LeastSquaresProblem`] over an [`Evaluator`].
 pub(super) struct Adapter<'e, 'a, P> {
     evaluator: &'e Evaluator<'a, P>,
+    subspace: Option<Subspace>,
+    /// The crate's parameters: x, or z of the subspace.
+    coordinates: Vector,
+    /// The problem's parameters.
     x: Vector,
+    /// The Jacobian evaluation already made at the start, handed over on the first request.
+    start_jacobian: RefCell<Option<Result<Matrix, ProblemError>>>,
     observed: RefCell<Observed>,
 }
 
 impl<'e, 'a, P: Jacobian> Adapter<'e, 'a, P> {
-    /// The problem behind `evaluator`, at `x0`.
-    pub fn new(evaluator: &'e Evaluator<'a, P>, x0: &Vector) -> Self {
+    /// The problem behind `evaluator`, at `x0`: over all its parameters, or over the
+    /// `subspace` through `x0` (z = 0). `start_jacobian`, if given, is J(x0), counted
+    /// by `evaluator` already; `observed`, what earlier rounds saw.
+    pub fn new(
+        evaluator: &'e Evaluator<'a, P>,
+        x0: &Vector,
+        subspace: Option<Subspace>,
+        start_jacobian: Option<Result<Matrix, ProblemError>>,
+        observed: Observed,
+    ) -> Self {
+        let coordinates = match &subspace {
+            Some(s) => Vector::zeros(s.basis.ncols()),
+            None => x0.clone(),
+        };
         Adapter {
             evaluator,
+            subspace,
+            coordinates,
             x: x0.clone(),
-            observed: RefCell::new(Observed::default()),
+            start_jacobian: RefCell::new(start_jacobian),
+            observed: RefCell::new(observed),
         }
+    }
+
+    /// The problem's parameters at the crate's current iterate.
+    pub fn x(&self) -> &Vector {
+        &self.x
     }
 
     /// What was seen.
@@ -71,13 +116,18 @@ impl<P: Jacobian> LeastSquaresProblem<f64, Dyn, Dyn> for Adapter<'_, '_, P> {
     type JacobianStorage = Owned<f64, Dyn, Dyn>;
     type ParameterStorage = Owned<f64, Dyn>;
 
-    fn set_params(&mut self, x: &Vector) {
-        self.x.copy_from(x);
+    fn set_params(&mut self, coordinates: &Vector) {
+        self.coordinates.copy_from(coordinates);
+        self.x = match &self.subspace {
+            Some(s) => s.point(coordinates),
+            None => coordinates.clone(),
+        };
+        self.start_jacobian.get_mut().take();
         self.observed.get_mut().cost_here = None;
     }
 
     fn params(&self) -> Vector {
-        self.x.clone()
+        self.coordinates.clone()
     }
 
     fn residuals(&self) -> Option<Vector> {
@@ -110,9 +160,23 @@ impl<P: Jacobian> LeastSquaresProblem<f64, Dyn, Dyn> for Adapter<'_, '_, P> {
             None => self.evaluator.record_iteration(iteration, &self.x, &[]),
         }
         observed.recorded_at = Some(self.x.clone());
+        observed.jacobian_at_record = None;
         observed.jacobians += 1;
-        let failure = match self.evaluator.jacobian(&self.x) {
-            Ok(jacobian) if jacobian.iter().all(|v| v.is_finite()) => return Some(jacobian),
+        let evaluated = match self.start_jacobian.borrow_mut().take() {
+            Some(evaluated) => evaluated,
+            None => self.evaluator.jacobian(&self.x),
+        };
+        let failure = match evaluated {
+            Ok(jacobian) if jacobian.iter().all(|v| v.is_finite()) => {
+                return Some(match &self.subspace {
+                    Some(s) => {
+                        let reduced = &jacobian * &s.basis;
+                        observed.jacobian_at_record = Some(jacobian);
+                        reduced
+                    }
+                    None => jacobian,
+                });
+            }
             Ok(_) => Termination::new(
                 TerminationStatus::Diverged,
                 format!("the Jacobian has non-finite entries at iteration {iteration}"),

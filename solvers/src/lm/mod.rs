@@ -11,16 +11,32 @@
 //! Residuals that fail or are not finite at a trial point make a rejected step (as in
 //! Ceres); the run is `Diverged` when it stops right after such a trial, or when the
 //! residuals at the start or a Jacobian are not finite.
+//!
+//! # Rank-deficient problems (`subspace=identifiable`, the default)
+//! A modular robot's 6n error parameters are not all visible from tip measurements
+//! (MRR-1 from poses: rank 12 of 18). MINPACK takes the rank of J from exact zeros on
+//! the diagonal of its QR factor, so the round-off there makes the Gauss–Newton step
+//! huge along the invisible directions; the trust region then cuts every step, LM
+//! converges only linearly, and its parameters wander along those directions. So the
+//! steps are held to the directions the Jacobian can see: the crate searches z in
+//! x = x₀ + B z, B = D⁻¹[v₁ … vᵣ] from the SVD of the column-scaled J(x₀)
+//! ([`identifiable_basis`]), and sees the Jacobian J B. This is the truncated-SVD
+//! Gauss–Newton step (least scaled norm among steps of equal effect) with the subspace
+//! fixed at the start. When the crate converges, the Jacobian there is analysed again:
+//! if it sees more directions than the subspace had (a start where some parameter had
+//! no effect, as b₂ at b₁ = 0 in b₁(1 − e^{−b₂x})), LM goes on from there in the new
+//! subspace, until the rank stops growing. The budget (`patience`) is per such round.
 
 mod adapter;
 
 use crate::backend::{Backend, RunContext, Solvable, SolverOutcome};
 use crate::error::SolverError;
 use crate::evaluation::Evaluator;
+use crate::identifiability::{identifiable_basis, DEFAULT_RANK_TOLERANCE};
 use crate::options::OptionReader;
-use crate::problem::{Jacobian, Vector};
+use crate::problem::{Jacobian, Matrix, ProblemError, Vector};
 use crate::record::{Termination, TerminationStatus};
-use adapter::{Adapter, Observed};
+use adapter::{Adapter, Observed, Subspace};
 use levenberg_marquardt::{LeastSquaresProblem, LevenbergMarquardt, MinimizationReport, TerminationReason};
 
 /// Options of `lm`; MINPACK's names and meanings.
@@ -38,6 +54,25 @@ pub struct Options {
     pub patience: usize,
     /// Scale the variables by the Jacobian's column norms (MINPACK `mode = 1`).
     pub scale_diag: bool,
+    /// Which directions the steps may take.
+    pub step_space: StepSpace,
+    /// Rank tolerance of [`StepSpace::Identifiable`], relative to σ₁ of the column-scaled J.
+    pub rank_tolerance: f64,
+}
+
+/// The directions Levenberg–Marquardt steps along.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum StepSpace {
+    /// Only those the Jacobian can see (module doc): x = x₀ + B z. On MRR-1 from 50
+    /// poses 4 iterations instead of MINPACK's 18, which drift to corrections of
+    /// 0.25 m for millimetre errors. When J has full rank this is [`StepSpace::Full`].
+    Identifiable,
+    /// Every parameter, as MINPACK does.
+    Full,
+}
+
+impl StepSpace {
+    const WORDS: [&'static str; 2] = ["identifiable", "full"];
 }
 
 impl Default for Options {
@@ -51,6 +86,8 @@ impl Default for Options {
             stepbound: 100.0,
             patience: 100,
             scale_diag: true,
+            step_space: StepSpace::Identifiable,
+            rank_tolerance: DEFAULT_RANK_TOLERANCE,
         }
     }
 }
@@ -101,6 +138,22 @@ impl Options {
                 &["true", "false"],
                 "scale the variables by the Jacobian column norms",
             )? == 0,
+            step_space: match reader.choice(
+                "subspace",
+                StepSpace::WORDS[d.step_space as usize],
+                &StepSpace::WORDS,
+                "step only along the directions the Jacobian at the start can see, or along all",
+            )? {
+                0 => StepSpace::Identifiable,
+                _ => StepSpace::Full,
+            },
+            rank_tolerance: reader.f64_in(
+                "rank-tolerance",
+                d.rank_tolerance,
+                0.0,
+                1.0,
+                "subspace=identifiable: singular values <= rank-tolerance * largest (column-scaled J) are invisible",
+            )?,
         };
         if let Some((option, value, reason)) = options.violation() {
             return Err(reader.invalid(option, value, reason));
@@ -195,14 +248,81 @@ pub fn minimize<P: Jacobian>(
         .with_stepbound(options.stepbound)
         .with_patience(options.patience)
         .with_scale_diag(options.scale_diag);
-    let (adapter, report) = solver.minimize(Adapter::new(evaluator, x0));
-    let x = adapter.params();
-    let observed = adapter.into_observed();
+    let mut x = x0.clone();
+    let mut observed = Observed::default();
+    let mut notes = Vec::new();
+    // StepSpace::Identifiable: the Jacobian at x and its identifiable basis, if known,
+    // and the dimension of the last round's subspace.
+    let analyse = |jacobian: Result<Matrix, ProblemError>| {
+        let basis = jacobian
+            .as_ref()
+            .ok()
+            .and_then(|j| identifiable_basis(j, options.rank_tolerance));
+        (jacobian, basis)
+    };
+    let mut analysed = None;
+    let mut seen: Option<usize> = None;
+    let (report, crate_params) = loop {
+        let mut jacobian_here = None;
+        let subspace = match options.step_space {
+            StepSpace::Full => None,
+            StepSpace::Identifiable => {
+                let (jacobian, basis) = analysed.take().unwrap_or_else(|| analyse(evaluator.jacobian(&x)));
+                let rank = basis.as_ref().map_or(n, |b| b.ncols());
+                jacobian_here = Some(jacobian);
+                match seen {
+                    None if rank > 0 && rank < n => notes.push(format!(
+                        "steps held to the {rank} of {n} directions the Jacobian at the start can see \
+                         (rank-tolerance {:e}); the {} it cannot see stay as at the start",
+                        options.rank_tolerance,
+                        n - rank
+                    )),
+                    Some(before) => notes.push(format!(
+                        "at iteration {} the Jacobian saw {rank} directions, {before} before: continued along them",
+                        observed.jacobians
+                    )),
+                    None => {}
+                }
+                seen = Some(rank);
+                basis
+                    .filter(|b| b.ncols() > 0 && b.ncols() < n)
+                    .map(|basis| Subspace {
+                        origin: x.clone(),
+                        basis,
+                    })
+            }
+        };
+        let in_subspace = subspace.is_some();
+        let adapter = Adapter::new(evaluator, &x, subspace, jacobian_here, observed);
+        let (adapter, report) = solver.minimize(adapter);
+        x = adapter.x().clone();
+        let crate_params = adapter.params().len();
+        observed = adapter.into_observed();
+        let again = in_subspace
+            && matches!(
+                report.termination,
+                TerminationReason::Converged { .. } | TerminationReason::Orthogonal
+            );
+        if !again {
+            break (report, crate_params);
+        }
+        // Converged in the subspace: once more if the Jacobian here sees more directions.
+        let jacobian = match observed.jacobian_at_record.take() {
+            Some(j) if observed.recorded_at.as_ref() == Some(&x) => Ok(j),
+            _ => evaluator.jacobian(&x),
+        };
+        let (jacobian, basis) = analyse(jacobian);
+        if basis.as_ref().map_or(0, |b| b.ncols()) <= seen.unwrap_or(n) {
+            break (report, crate_params);
+        }
+        analysed = Some((jacobian, basis));
+    };
     if report.objective_function.is_finite() && observed.recorded_at.as_ref() != Some(&x) {
         evaluator.record_cost(observed.jacobians, report.objective_function, &[]);
     }
-    let termination = termination(&report, &observed, options, n);
+    let termination = termination(&report, &observed, options, crate_params);
     let mut outcome = SolverOutcome::new(x, termination, observed.jacobians);
+    outcome.notes = notes;
     if let Some(first) = &observed.first_bad_residual {
         outcome.notes.push(format!(
             "{} residual evaluation(s) failed or were not finite and were rejected as steps (first {first})",
