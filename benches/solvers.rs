@@ -4,9 +4,11 @@
 //! Goals: `lm` ≤ 1 ms, `linear` ≤ 1 ms, `qp` ≤ 5 ms, `nelder-mead` ≤ 50 ms,
 //! `ga` (population 50 × 250 generations) ≤ 50 ms, `ga-lm` (to the noise floor) ≤ 20 ms.
 //!
-//! MRR-1's 18 parameters have rank 12 from pose data (`mrrcal analyze`): on the six
-//! unidentifiable directions LM converges only linearly. The `well-posed` cases fix
-//! the parameters that `select_identifiable` leaves out, as `calibrate` can.
+//! MRR-1's 18 parameters have rank 12 from pose data (`mrrcal analyze`). `lm` steps in
+//! the identifiable subspace by default; `lm subspace=full` is plain MINPACK, which
+//! converges only linearly along the six unidentifiable directions. The `well-posed`
+//! cases fix the parameters that `select_identifiable` leaves out, as `calibrate
+//! --auto-fix` does.
 //! Quick mode (as CI runs it): `cargo bench --workspace -- --warm-up-time 1 --measurement-time 2`.
 
 mod common;
@@ -40,6 +42,7 @@ fn well_posed(problem: &CalibrationProblem) -> CalibrationProblem {
 /// The back ends and their options (the GA as the goal states: 50 × 250).
 const CASES: &[(&str, &[&str])] = &[
     ("lm", &[]),
+    ("lm", &["subspace=full"]),
     ("linear", &[]),
     ("qp", &[]),
     ("nelder-mead", &[]),
@@ -52,10 +55,13 @@ fn solvers(c: &mut Criterion) {
     let x0 = Vector::zeros(problem.num_params());
     let mut group = c.benchmark_group("solvers/mrr1 50 poses");
     group.sample_size(10);
-    for (name, options) in CASES {
-        let options: OptionMap = parse_assignments(options).expect("valid assignments");
+    for (name, assignments) in CASES {
+        let options: OptionMap = parse_assignments(assignments).expect("valid assignments");
         registry::validate(name, &options).expect("valid options");
-        group.bench_function(*name, |b| {
+        let id = std::iter::once(*name)
+            .chain(assignments.iter().copied())
+            .collect::<Vec<_>>();
+        group.bench_function(id.join(" "), |b| {
             b.iter(|| {
                 let record = registry::run(name, &options, &problem, black_box(&x0), 1).expect("runs");
                 black_box(record.final_cost)
