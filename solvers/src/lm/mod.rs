@@ -251,26 +251,18 @@ pub fn minimize<P: Jacobian>(
     let mut x = x0.clone();
     let mut observed = Observed::default();
     let mut notes = Vec::new();
-    // StepSpace::Identifiable: the Jacobian at x and its identifiable basis, if known,
-    // and the dimension of the last round's subspace.
-    let analyse = |jacobian: Result<Matrix, ProblemError>| {
-        let basis = jacobian
-            .as_ref()
-            .ok()
-            .and_then(|j| identifiable_basis(j, options.rank_tolerance));
-        (jacobian, basis)
-    };
-    let mut analysed = None;
-    let mut seen: Option<usize> = None;
+    let analyse = |jacobian| Analysis::of(jacobian, options.rank_tolerance);
+    // The analysis the next round starts from (StepSpace::Identifiable only), and the
+    // dimension of the last round's subspace.
+    let mut analysis =
+        (options.step_space == StepSpace::Identifiable).then(|| analyse(evaluator.jacobian(x0)));
+    let mut rank_before: Option<usize> = None;
     let (report, crate_params) = loop {
-        let mut jacobian_here = None;
-        let subspace = match options.step_space {
-            StepSpace::Full => None,
-            StepSpace::Identifiable => {
-                let (jacobian, basis) = analysed.take().unwrap_or_else(|| analyse(evaluator.jacobian(&x)));
+        let (subspace, start_jacobian) = match analysis.take() {
+            None => (None, None),
+            Some(Analysis { jacobian, basis }) => {
                 let rank = basis.as_ref().map_or(n, |b| b.ncols());
-                jacobian_here = Some(jacobian);
-                match seen {
+                match rank_before {
                     None if rank > 0 && rank < n => notes.push(format!(
                         "steps held to the {rank} of {n} directions the Jacobian at the start can see \
                          (rank-tolerance {:e}); the {} it cannot see stay as at the start",
@@ -283,39 +275,42 @@ pub fn minimize<P: Jacobian>(
                     )),
                     None => {}
                 }
-                seen = Some(rank);
-                basis
+                rank_before = Some(rank);
+                let subspace = basis
                     .filter(|b| b.ncols() > 0 && b.ncols() < n)
                     .map(|basis| Subspace {
                         origin: x.clone(),
                         basis,
-                    })
+                    });
+                (subspace, Some(jacobian))
             }
         };
         let in_subspace = subspace.is_some();
-        let adapter = Adapter::new(evaluator, &x, subspace, jacobian_here, observed);
+        let adapter = Adapter::new(evaluator, &x, subspace, start_jacobian, observed);
         let (adapter, report) = solver.minimize(adapter);
         x = adapter.x().clone();
         let crate_params = adapter.params().len();
         observed = adapter.into_observed();
-        let again = in_subspace
-            && matches!(
-                report.termination,
-                TerminationReason::Converged { .. } | TerminationReason::Orthogonal
-            );
-        if !again {
+        let converged = matches!(
+            report.termination,
+            TerminationReason::Converged { .. } | TerminationReason::Orthogonal
+        );
+        if !(in_subspace && converged) {
             break (report, crate_params);
         }
         // Converged in the subspace: once more if the Jacobian here sees more directions.
-        let jacobian = match observed.jacobian_at_record.take() {
+        let here = analyse(match observed.jacobian_at_record.take() {
             Some(j) if observed.recorded_at.as_ref() == Some(&x) => Ok(j),
             _ => evaluator.jacobian(&x),
-        };
-        let (jacobian, basis) = analyse(jacobian);
-        if basis.as_ref().map_or(0, |b| b.ncols()) <= seen.unwrap_or(n) {
+        });
+        let sees_more = matches!(
+            (here.basis.as_ref().map(|b| b.ncols()), rank_before),
+            (Some(now), Some(before)) if now > before
+        );
+        if !sees_more {
             break (report, crate_params);
         }
-        analysed = Some((jacobian, basis));
+        analysis = Some(here);
     };
     if report.objective_function.is_finite() && observed.recorded_at.as_ref() != Some(&x) {
         evaluator.record_cost(observed.jacobians, report.objective_function, &[]);
@@ -330,6 +325,23 @@ pub fn minimize<P: Jacobian>(
         ));
     }
     Ok(outcome)
+}
+
+/// A Jacobian evaluation and, if it gave a finite J, the basis of the directions J
+/// sees ([`identifiable_basis`]).
+struct Analysis {
+    jacobian: Result<Matrix, ProblemError>,
+    basis: Option<Matrix>,
+}
+
+impl Analysis {
+    fn of(jacobian: Result<Matrix, ProblemError>, rank_tolerance: f64) -> Self {
+        let basis = jacobian
+            .as_ref()
+            .ok()
+            .and_then(|j| identifiable_basis(j, rank_tolerance));
+        Analysis { jacobian, basis }
+    }
 }
 
 /// Our status and message for the crate's termination reason.
