@@ -56,6 +56,7 @@ use crate::robot::{Base, Module, Robot};
 use crate::rotation::{exp_so3, pry_from_matrix, rot_x, rot_y, rot_z, PryInverse};
 use nalgebra::{Matrix3, Vector3};
 use std::collections::{BTreeMap, BTreeSet};
+use std::ops::Range;
 
 /// A rigid transform `x ↦ r·x + t`.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -183,11 +184,27 @@ fn element_line(text: &str, tag: &str, name: &str) -> Option<usize> {
     None
 }
 
-/// Where the element nesting of an XML text first breaks, for messages (the URDF
-/// parser does not say): the line and what is wrong. Comments, processing
-/// instructions, declarations and CDATA are skipped; attribute values are not parsed.
-fn nesting_error(text: &str) -> Option<(usize, String)> {
+/// The URDF parser recurses once per level of element nesting: deeper files are
+/// refused before it sees them (they would overflow the stack). URDFs nest 5 or 6.
+const MAX_NESTING: usize = 100;
+
+/// The outline of an XML text, for messages (the URDF parser does not say where).
+/// Comments, processing instructions, declarations and CDATA are skipped; attribute
+/// values are not parsed.
+#[derive(Debug, Default, PartialEq)]
+struct Outline {
+    /// Where the element nesting first breaks: the line and what is wrong.
+    broken: Option<(usize, String)>,
+    /// The line where the nesting goes deeper than [`MAX_NESTING`].
+    too_deep: Option<usize>,
+    /// Byte ranges of the root element's children (up to where the nesting breaks).
+    children: Vec<Range<usize>>,
+}
+
+fn outline(text: &str) -> Outline {
     let line_at = |i: usize| text[..i].matches('\n').count() + 1;
+    let mut out = Outline::default();
+    // Open elements: name and byte offset (lines are counted only for a message).
     let mut open: Vec<(String, usize)> = Vec::new();
     let mut i = 0;
     while let Some(found) = text[i..].find('<') {
@@ -202,11 +219,15 @@ fn nesting_error(text: &str) -> Option<(usize, String)> {
                     i = start + end + closing.len();
                     continue;
                 }
-                None => return Some((line_at(start), "unterminated comment or declaration".into())),
+                None => {
+                    out.broken = Some((line_at(start), "unterminated comment or declaration".into()));
+                    return out;
+                }
             }
         }
         let Some(end) = rest.find('>') else {
-            return Some((line_at(start), "a tag is not closed with '>'".into()));
+            out.broken = Some((line_at(start), "a tag is not closed with '>'".into()));
+            return out;
         };
         let tag = &rest[1..end];
         let name: String = tag
@@ -214,25 +235,69 @@ fn nesting_error(text: &str) -> Option<(usize, String)> {
             .chars()
             .take_while(|c| !c.is_whitespace() && *c != '/')
             .collect();
-        if let Some(closing) = tag.strip_prefix('/') {
-            let closing = closing.trim();
+        let element_start = if tag.starts_with('/') {
             match open.pop() {
-                Some((opened, _)) if opened == closing => {}
-                Some((opened, at)) => {
-                    return Some((
-                        line_at(start),
-                        format!("</{closing}> closes <{opened}> of line {at}"),
-                    ));
+                Some((opened, from)) if opened == name => Some(from),
+                Some((opened, from)) => {
+                    let why = format!("</{name}> closes <{opened}> of line {}", line_at(from));
+                    out.broken = Some((line_at(start), why));
+                    return out;
                 }
-                None => return Some((line_at(start), format!("</{closing}> closes nothing"))),
+                None => {
+                    out.broken = Some((line_at(start), format!("</{name}> closes nothing")));
+                    return out;
+                }
             }
-        } else if !tag.ends_with('/') {
-            open.push((name, line_at(start)));
-        }
+        } else if tag.ends_with('/') {
+            Some(start)
+        } else if open.len() == MAX_NESTING {
+            out.too_deep = Some(line_at(start));
+            return out;
+        } else {
+            open.push((name, start));
+            None
+        };
         i = start + end + 1;
+        if let (Some(from), 1) = (element_start, open.len()) {
+            out.children.push(from..i);
+        }
     }
-    open.pop()
-        .map(|(name, at)| (at, format!("<{name}> is never closed")))
+    if let Some((name, from)) = open.pop() {
+        out.broken = Some((line_at(from), format!("<{name}> is never closed")));
+    }
+    out
+}
+
+/// The first child of the root element that the URDF parser refuses as the root's
+/// only child, for messages (the parser's errors do not say which element is wrong):
+/// its line and `joint 'name'`, `link 'name'` (its tag when it has no name).
+fn refused_element(text: &str, children: &[Range<usize>]) -> Option<(usize, String)> {
+    let (first, last) = (children.first()?, children.last()?);
+    let (head, tail) = (&text[..first.start], &text[last.end..]);
+    // A root element refused without its children: no child is to blame.
+    urdf_rs::read_from_string(&format!("{head}{tail}")).ok()?;
+    children.iter().find_map(|child| {
+        let element = &text[child.clone()];
+        urdf_rs::read_from_string(&format!("{head}{element}{tail}")).err()?;
+        let tag: String = element[1..]
+            .chars()
+            .take_while(|c| !c.is_whitespace() && *c != '/' && *c != '>')
+            .collect();
+        let opening = &element[..element.find('>').unwrap_or(element.len())];
+        let name = opening.match_indices("name").find_map(|(at, _)| {
+            if !opening[..at].ends_with(char::is_whitespace) {
+                return None;
+            }
+            let value = opening[at + 4..].trim_start().strip_prefix('=')?.trim_start();
+            let quote = value.chars().next().filter(|q| matches!(q, '"' | '\''))?;
+            value[1..].split(quote).next()
+        });
+        let field = match name {
+            Some(name) => format!("{tag} '{name}'"),
+            None => tag,
+        };
+        Some((text[..child.start].matches('\n').count() + 1, field))
+    })
 }
 
 /// One moving joint of the chain, in URDF terms.
@@ -249,11 +314,27 @@ struct MovingJoint {
 /// messages). `None` for `base` is the URDF's root link; `None` for `tip` is its only
 /// leaf link (an error when there are several).
 pub fn import(text: &str, file: &str, base: Option<&str>, tip: Option<&str>) -> Result<Robot, InputError> {
+    let outline = outline(text);
+    if let Some(line) = outline.too_deep {
+        return Err(InputError::at(
+            file,
+            line,
+            None,
+            format!("malformed URDF: elements are nested deeper than {MAX_NESTING} levels"),
+        ));
+    }
     let urdf = urdf_rs::read_from_string(text).map_err(|e| {
-        let message = format!("malformed URDF: {}", e.to_string().trim());
-        match nesting_error(text) {
-            Some((line, why)) => InputError::at(file, line, None, format!("{message} ({why})")),
-            None => InputError::file(file, message),
+        let e = e.to_string();
+        let message = format!(
+            "malformed URDF: {}",
+            e.lines().map(str::trim).collect::<Vec<_>>().join("; ")
+        );
+        match &outline.broken {
+            Some((line, why)) => InputError::at(file, *line, None, format!("{message} ({why})")),
+            None => match refused_element(text, &outline.children) {
+                Some((line, element)) => InputError::at(file, line, Some(&element), message),
+                None => InputError::file(file, message),
+            },
         }
     })?;
     let joint_error = |name: &str, field: &str, message: String| match element_line(text, "joint", name) {
@@ -675,17 +756,62 @@ mod tests {
 
     #[test]
     fn nesting_errors_are_located() {
-        let good = "<?xml version=\"1.0\"?>\n<!-- a <b> -->\n<robot>\n  <link name=\"a\"/>\n</robot>\n";
-        assert_eq!(nesting_error(good), None);
+        let good = "<?xml version=\"1.0\"?>\n<!-- a <b> -->\n<robot>\n  <link name=\"a\"/>\n  <joint name=\"j\">\n    <x/>\n  </joint >\n</robot>\n";
+        let found = outline(good);
+        assert_eq!((found.broken, found.too_deep), (None, None));
+        let children: Vec<&str> = found.children.iter().map(|c| &good[c.clone()]).collect();
+        assert_eq!(
+            children,
+            ["<link name=\"a\"/>", "<joint name=\"j\">\n    <x/>\n  </joint >"]
+        );
         let bad = "<robot>\n  <link name=\"a\">\n  <joint name=\"j\">\n  </joint>\n</robot>\n";
         assert_eq!(
-            nesting_error(bad),
+            outline(bad).broken,
             Some((5, "</robot> closes <link> of line 2".into()))
         );
         assert_eq!(
-            nesting_error("<robot>\n<link>"),
+            outline("<robot>\n<link>").broken,
             Some((2, "<link> is never closed".into()))
         );
+        // Only the tag's name is quoted: the message stays on one line.
+        assert_eq!(
+            outline("<robot>\n<link>\n</link?\n </robot>").broken,
+            Some((3, "</link?> closes <link> of line 2".into()))
+        );
+    }
+
+    #[test]
+    fn nesting_too_deep_for_the_parser_is_refused_before_it_overflows_the_stack() {
+        let deep = |levels: usize| {
+            format!(
+                "<robot name=\"r\">\n<link name=\"a\">\n{}{}</link>\n</robot>\n",
+                "<visual>".repeat(levels),
+                "</visual>".repeat(levels)
+            )
+        };
+        assert_eq!(outline(&deep(MAX_NESTING - 2)).too_deep, None);
+        let e = import(&deep(100_000), "x.urdf", None, None).unwrap_err();
+        assert_eq!(e.line, Some(3), "{e}");
+        assert!(e.message.contains("nested deeper than 100 levels"), "{e}");
+    }
+
+    #[test]
+    fn values_the_parser_refuses_are_located_at_their_element() {
+        let joint = |origin: &str| {
+            format!(
+                "<robot name=\"r\">\n  <link name=\"a\"/>\n  <link name=\"b\"/>\n  <joint name='j' type=\"revolute\">\n    \
+                 <origin xyz=\"{origin}\"/>\n    <parent link=\"a\"/>\n    <child link=\"b\"/>\n  </joint>\n</robot>\n"
+            )
+        };
+        assert!(import(&joint("0 0 1"), "x.urdf", None, None).is_ok());
+        for bad in ["0 0 abc", "0 0", "1,2,3"] {
+            let e = import(&joint(bad), "x.urdf", None, None).unwrap_err();
+            assert_eq!((e.line, e.field.as_deref()), (Some(4), Some("joint 'j'")), "{e}");
+            assert!(e.message.starts_with("malformed URDF"), "{e}");
+        }
+        let link = "<robot name=\"r\">\n  <link name=\"a\"/>\n  <link name=\"b\">\n    <inertial><mass value=\"x\"/></inertial>\n  </link>\n</robot>\n";
+        let e = import(link, "x.urdf", None, None).unwrap_err();
+        assert_eq!((e.line, e.field.as_deref()), (Some(3), Some("link 'b'")), "{e}");
     }
 
     #[test]

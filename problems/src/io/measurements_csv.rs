@@ -137,12 +137,11 @@ pub fn parse(text: &str, name: &str, robot: &Robot) -> Result<Dataset, InputErro
             .collect()
     };
     let mut measurements = Vec::new();
+    let line_of = |position: Option<&csv::Position>| position.map_or(0, |p| line_at(text, p.byte() as usize));
     for record in reader.records() {
-        let record = record.map_err(|e| {
-            let line = e.position().map(|p| p.line() as usize).unwrap_or(0);
-            InputError::at(name, line, None, format!("malformed CSV: {e}"))
-        })?;
-        let line = record.position().map(|p| p.line() as usize).unwrap_or(0);
+        let record = record
+            .map_err(|e| InputError::at(name, line_of(e.position()), None, format!("malformed CSV: {e}")))?;
+        let line = line_of(record.position());
         if record.len() == 1 && record.get(0) == Some("") {
             continue; // blank line
         }
@@ -236,6 +235,27 @@ pub fn parse(text: &str, name: &str, robot: &Robot) -> Result<Dataset, InputErro
     })
 }
 
+/// The 1-based line of the record that starts at byte `at` of `text`, lines ending at
+/// `\n`, `\r\n` or a lone `\r`. (The CSV reader's own line count is behind with `\r\n`
+/// and `\r` line ends and after blank lines: its record offset points at the line
+/// ends before the record.)
+fn line_at(text: &str, at: usize) -> usize {
+    let bytes = text.as_bytes();
+    let at = at.min(bytes.len());
+    let start = at
+        + bytes[at..]
+            .iter()
+            .take_while(|b| matches!(b, b'\r' | b'\n'))
+            .count();
+    let before = &bytes[..start];
+    let breaks = before
+        .iter()
+        .enumerate()
+        .filter(|&(i, &b)| b == b'\n' || (b == b'\r' && before.get(i + 1) != Some(&b'\n')))
+        .count();
+    breaks + 1
+}
+
 /// A rotation matrix: orthonormal within [`ORTHONORMAL_TOLERANCE`], determinant +1.
 pub fn check_rotation(r: &Matrix3<f64>) -> Result<(), String> {
     let worst = (r.transpose() * r - Matrix3::identity()).amax();
@@ -301,4 +321,42 @@ pub fn write(dataset: &Dataset, robot: &Robot) -> String {
         out.push('\n');
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::builtin;
+
+    #[test]
+    fn rows_are_located_at_their_own_line_whatever_the_line_ends() {
+        let robot = builtin::mrr1();
+        for end in ["\n", "\r\n", "\r"] {
+            // Lines 2 and 3 are good rows; the bad row is on line 6, after two blank lines.
+            let text = [
+                "q1,q2,q3,x,y,z",
+                "0,0,0.1,1,2,3",
+                "0,0,0.2,1,2,3",
+                "",
+                "",
+                "0,0,nan,1,2,3",
+                "",
+            ]
+            .join(end);
+            let e = parse(&text, "m.csv", &robot).unwrap_err();
+            assert_eq!(
+                (e.line, e.field.as_deref()),
+                (Some(6), Some("q3")),
+                "{end:?}: {e}"
+            );
+            let good = text.replace("nan", "0.3");
+            let lines: Vec<usize> = parse(&good, "m.csv", &robot)
+                .unwrap()
+                .measurements
+                .iter()
+                .map(|m| m.line)
+                .collect();
+            assert_eq!(lines, [2, 3, 6], "{end:?}");
+        }
+    }
 }

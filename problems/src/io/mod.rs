@@ -48,15 +48,52 @@ impl fmt::Display for InputError {
             write!(f, ": line {line}")?;
         }
         if let Some(field) = &self.field {
-            write!(f, ": field '{field}'")?;
+            write!(f, ": field '{}'", printable(field))?;
         }
-        write!(f, ": {}", self.message)
+        write!(f, ": {}", printable(&self.message))
     }
 }
 
 impl std::error::Error for InputError {}
 
+/// Text for a message: control characters (line ends, tabs) escaped, so that a message
+/// quoting a file stays on its one line.
+fn printable(text: &str) -> String {
+    text.chars()
+        .map(|c| {
+            if c.is_control() {
+                c.escape_default().to_string()
+            } else {
+                c.to_string()
+            }
+        })
+        .collect()
+}
+
 /// A number as written in the files: shortest text that reads back to the same f64.
 pub fn format_number(v: f64) -> String {
     format!("{v}")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::builtin;
+
+    #[test]
+    fn messages_quoting_the_file_stay_on_one_line() {
+        let robot = builtin::mrr1();
+        let e =
+            measurements_csv::parse("q1,q2,q3,x,y,z\n0,\"1\n2\",0.1,1,2,3\n", "m.csv", &robot).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "m.csv: line 2: field 'q2': '1\\n2' is not a number"
+        );
+        let header = "q1,q2,q3,x,\"y\r\nb\",z,\"y\r\nb\"\n";
+        let e = measurements_csv::parse(header, "m.csv", &robot).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "m.csv: line 1: field 'y\\r\\nb': column appears twice"
+        );
+    }
 }

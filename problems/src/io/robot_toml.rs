@@ -27,23 +27,23 @@ struct RobotFile {
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 struct BaseFile {
-    position: Spanned<[f64; 3]>,
-    orientation: Option<Spanned<[f64; 3]>>,
+    position: Spanned<Vec<f64>>,
+    orientation: Option<Spanned<Vec<f64>>>,
 }
 
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 struct ModuleFile {
     joint: Spanned<JointType>,
-    body: Spanned<[f64; 3]>,
-    pry: Option<Spanned<[f64; 3]>>,
-    limits: Option<Spanned<Vec<[f64; 2]>>>,
+    body: Spanned<Vec<f64>>,
+    pry: Option<Spanned<Vec<f64>>>,
+    limits: Option<Spanned<Vec<Vec<f64>>>>,
 }
 
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 struct TargetFile {
-    points: Spanned<[[f64; 3]; 3]>,
+    points: Spanned<Vec<Vec<f64>>>,
 }
 
 #[derive(Deserialize)]
@@ -83,14 +83,32 @@ impl Checker<'_> {
         InputError::at(self.file, line_of(self.text, span), Some(field), message)
     }
 
-    fn finite<const N: usize>(&self, v: &Spanned<[f64; N]>, field: &str) -> Result<[f64; N], InputError> {
-        if let Some(bad) = v.get_ref().iter().find(|x| !x.is_finite()) {
-            return Err(self.error(v.span(), field, format!("{bad} is not a finite number")));
+    /// Exactly `N` finite numbers. (Arrays are read at any length and counted here: the
+    /// TOML reader fills a fixed-size array from the first `N` values and drops the rest.)
+    fn numbers<const N: usize>(
+        &self,
+        values: &[f64],
+        span: Range<usize>,
+        field: &str,
+    ) -> Result<[f64; N], InputError> {
+        let array: [f64; N] = values.try_into().map_err(|_| {
+            self.error(
+                span.clone(),
+                field,
+                format!("{} numbers, expected {N}", values.len()),
+            )
+        })?;
+        if let Some(bad) = array.iter().find(|x| !x.is_finite()) {
+            return Err(self.error(span, field, format!("{bad} is not a finite number")));
         }
-        Ok(*v.get_ref())
+        Ok(array)
     }
 
-    fn degrees(&self, v: &Option<Spanned<[f64; 3]>>, field: &str) -> Result<Vector3<f64>, InputError> {
+    fn finite<const N: usize>(&self, v: &Spanned<Vec<f64>>, field: &str) -> Result<[f64; N], InputError> {
+        self.numbers(v.get_ref(), v.span(), field)
+    }
+
+    fn degrees(&self, v: &Option<Spanned<Vec<f64>>>, field: &str) -> Result<Vector3<f64>, InputError> {
         Ok(match v {
             Some(v) => Vector3::from(self.finite(v, field)?.map(f64::to_radians)),
             None => Vector3::zeros(),
@@ -102,7 +120,15 @@ impl Checker<'_> {
 pub fn parse(text: &str, file: &str) -> Result<Robot, InputError> {
     let parsed: RobotFile = toml::from_str(text).map_err(|e| {
         let line = e.span().map(|s| line_of(text, s)).unwrap_or(1);
-        InputError::at(file, line, None, e.message().trim().to_string())
+        let message = match e.message().trim() {
+            // The TOML parser has no words for some characters (a lone carriage return).
+            "" => match e.span().and_then(|s| text.get(s)) {
+                Some(bad) if !bad.is_empty() => format!("unexpected {bad:?}: not valid TOML here"),
+                _ => "not valid TOML here".to_string(),
+            },
+            message => message.lines().map(str::trim).collect::<Vec<_>>().join("; "),
+        };
+        InputError::at(file, line, None, message)
     })?;
     let check = Checker { text, file };
     if parsed.module.is_empty() {
@@ -140,17 +166,18 @@ pub fn parse(text: &str, file: &str) -> Result<Robot, InputError> {
                     ));
                 }
                 let mut out = Vec::with_capacity(given.len());
-                for ([lo, hi], kind) in given.iter().zip(kinds) {
-                    if !lo.is_finite() || !hi.is_finite() || lo > hi {
+                for (pair, kind) in given.iter().zip(kinds) {
+                    let [lo, hi] = check.numbers(pair, spanned_limits.span(), &field("limits"))?;
+                    if lo > hi {
                         return Err(check.error(
                             spanned_limits.span(),
                             &field("limits"),
-                            format!("[{lo}, {hi}] is not a finite range with min <= max"),
+                            format!("[{lo}, {hi}] is not a range with min <= max"),
                         ));
                     }
                     out.push(match kind {
                         VariableKind::Angle => [lo.to_radians(), hi.to_radians()],
-                        VariableKind::Length => [*lo, *hi],
+                        VariableKind::Length => [lo, hi],
                     });
                 }
                 out
@@ -166,11 +193,18 @@ pub fn parse(text: &str, file: &str) -> Result<Robot, InputError> {
     let target = match &parsed.target {
         None => None,
         Some(t) => {
-            let p = t.points.get_ref();
-            if p.iter().flatten().any(|v| !v.is_finite()) {
-                return Err(check.error(t.points.span(), "target.points", "not all finite numbers"));
+            let rows = t.points.get_ref();
+            if rows.len() != 3 {
+                return Err(check.error(
+                    t.points.span(),
+                    "target.points",
+                    format!("{} points, expected 3", rows.len()),
+                ));
             }
-            let points = p.map(Vector3::from);
+            let mut points = [Vector3::zeros(); 3];
+            for (point, row) in points.iter_mut().zip(rows) {
+                *point = Vector3::from(check.numbers(row, t.points.span(), "target.points")?);
+            }
             if collinear(&points) {
                 return Err(check.error(
                     t.points.span(),
@@ -294,4 +328,76 @@ pub fn write(robot: &Robot) -> String {
         }),
     };
     toml::to_string(&out).expect("a robot always serialises to TOML")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::builtin;
+
+    /// The reconfigured MRR-1's file with `from` replaced by `to`, read.
+    fn read_with(from: &str, to: &str) -> Result<Robot, InputError> {
+        let text = write(&builtin::mrr1_reconfigured());
+        assert!(text.contains(from), "{from}");
+        parse(&text.replacen(from, to, 1), "r.toml")
+    }
+
+    #[test]
+    fn arrays_of_the_wrong_length_are_located_errors_not_truncated() {
+        for (from, to, line, field) in [
+            (
+                "position = [0.0, 0.0, 0.8]",
+                "position = [0.0, 0.0, 0.8, 1.0]",
+                4,
+                "base.position",
+            ),
+            (
+                "body = [0.5, 0.0, -0.15]",
+                "body = [0.5, 0.0, -0.15, 7.0]",
+                9,
+                "module[1].body",
+            ),
+            (
+                "pry = [0.0, 180.0, 0.0]",
+                "pry = [0.0, 180.0]",
+                22,
+                "module[3].pry",
+            ),
+            (
+                "limits = [[0.0, 0.3]]",
+                "limits = [[0.0, 0.3, 0.5]]",
+                23,
+                "module[3].limits",
+            ),
+            (
+                "[0.0, 0.0, 0.05]]",
+                "[0.0, 0.0, 0.05], [0.1, 0.1, 0.1]]",
+                26,
+                "target.points",
+            ),
+            ("[0.0, 0.0, 0.05]]", "[0.0, 0.0, 0.05, 0.0]]", 26, "target.points"),
+        ] {
+            let e = read_with(from, to).unwrap_err();
+            assert_eq!(
+                (e.line, e.field.as_deref()),
+                (Some(line), Some(field)),
+                "{to}: {e}"
+            );
+            assert!(
+                e.message.contains("numbers, expected") || e.message.contains("points, expected"),
+                "{e}"
+            );
+        }
+    }
+
+    #[test]
+    fn toml_errors_without_words_still_say_what_is_wrong() {
+        let e = read_with("[base]", "\r[base]").unwrap_err();
+        assert_eq!(e.line, Some(3), "{e}");
+        assert!(e.message.contains("\\r"), "{e}");
+        // The parser's messages of several lines become one line.
+        let e = read_with("[base]\n", "[base] x\n").unwrap_err();
+        assert_eq!(e.line, Some(3), "{e}");
+        assert!(!e.message.is_empty() && !e.message.contains('\n'), "{e}");
+    }
 }
