@@ -401,6 +401,17 @@ fn missing_files_unknown_robot_and_bad_options() {
         &mrrcal(&["simulate", "--robot", "mrr1", "--kind", "laser", "--out", out]),
         &["--kind", "laser"],
     );
+    // Counts beyond any calibration are typos, refused before any work.
+    for (flag, value) in [
+        ("--poses", "0"),
+        ("--poses", "99999999999"),
+        ("--validation-poses", "99999999999"),
+    ] {
+        assert_bad_input(
+            &mrrcal(&["simulate", "--robot", "mrr1", flag, value, "--out", out]),
+            &[flag, value, "not a whole number in"],
+        );
+    }
     assert_bad_input(&mrrcal(&["frobnicate"]), &["frobnicate"]);
     assert!(!Path::new(out).exists(), "no calibrated robot written");
 }

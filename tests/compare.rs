@@ -317,7 +317,13 @@ fn bad_solver_specs_and_options_are_refused_before_any_work() {
         (vec!["--opt", "generations=3"], "names no solver"),
         (vec!["--opt", "ga.generations=many"], "generations"),
         (vec!["--trials", "0"], "--trials"),
+        (
+            vec!["--trials", "99999999999"],
+            "--trials: 99999999999 is not a whole number in [1, 10000]",
+        ),
+        (vec!["--poses", "0"], "--poses"),
         (vec!["--threads", "0"], "--threads"),
+        (vec!["--threads", "5000"], "--threads"),
         (vec!["--start-perturbation", "0,-1"], "--start-perturbation"),
         (vec!["--kind", "sideways"], "--kind"),
         (vec!["--noise-pos=-1"], "--noise-pos"),

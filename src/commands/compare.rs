@@ -10,7 +10,7 @@
 use crate::analysis::identifiability_of;
 use crate::calibration_run::{today, VERSION};
 use crate::cli::ModelArgs;
-use crate::commands::parse_numbers;
+use crate::commands::{count_in, non_negative, parse_numbers, MAX_POSES, MAX_THREADS, MAX_TRIALS};
 use crate::compare::metrics::{Outcome, SuccessRule};
 use crate::compare::solvers::resolve;
 use crate::compare::study::{
@@ -93,26 +93,26 @@ pub struct CompareArgs {
     pub model: ModelArgs,
 }
 
-fn non_negative(value: Option<f64>, option: &str) -> Result<Option<f64>, CliError> {
-    match value {
-        Some(v) if !(v.is_finite() && v >= 0.0) => Err(CliError::Usage(format!(
-            "{option}: {v} must be a finite number >= 0"
-        ))),
-        other => Ok(other),
-    }
-}
-
 /// The study of the command line, every option validated (no file is read before
 /// the solver entries are known to be valid).
 pub fn resolve_study(args: &CompareArgs) -> Result<Study, CliError> {
-    let noise_pos = non_negative(args.noise_pos, "--noise-pos")?;
-    let noise_rot = non_negative(args.noise_rot, "--noise-rot")?;
-    let error_sigma = non_negative(args.error_sigma, "--error-sigma")?;
-    if args.trials == Some(0) {
-        return Err(CliError::Usage("--trials: must be at least 1".into()));
+    let noise_pos = args
+        .noise_pos
+        .map(|v| non_negative(v, "--noise-pos"))
+        .transpose()?;
+    let noise_rot = args
+        .noise_rot
+        .map(|v| non_negative(v, "--noise-rot"))
+        .transpose()?;
+    let error_sigma = args
+        .error_sigma
+        .map(|v| non_negative(v, "--error-sigma"))
+        .transpose()?;
+    if let Some(trials) = args.trials {
+        count_in(trials, "--trials", 1, MAX_TRIALS)?;
     }
-    if args.poses == Some(0) {
-        return Err(CliError::Usage("--poses: must be at least 1".into()));
+    if let Some(poses) = args.poses {
+        count_in(poses, "--poses", 1, MAX_POSES)?;
     }
     let levels = match &args.start_perturbation {
         None => None,
@@ -410,8 +410,7 @@ pub fn run_card(
 pub fn run(args: &CompareArgs) -> Result<(), CliError> {
     let study = resolve_study(args)?;
     let threads = match args.threads {
-        Some(0) => return Err(CliError::Usage("--threads: must be at least 1".into())),
-        Some(n) => n,
+        Some(n) => count_in(n, "--threads", 1, MAX_THREADS)?,
         None => std::thread::available_parallelism().map_or(1, |n| n.get()),
     };
     let stem = args

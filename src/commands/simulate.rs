@@ -1,6 +1,7 @@
 //! `mrrcal simulate`: a seeded calibration dataset (thesis §6 set-up).
 
 use crate::calibration_run::{today, VERSION};
+use crate::commands::{count_in, non_negative, MAX_POSES};
 use crate::error::CliError;
 use crate::inputs::load_robot;
 use crate::output::{ensure_dir, Outputs};
@@ -50,16 +51,6 @@ pub struct SimulateArgs {
     pub out: PathBuf,
 }
 
-fn non_negative(value: f64, option: &str) -> Result<f64, CliError> {
-    if value.is_finite() && value >= 0.0 {
-        Ok(value)
-    } else {
-        Err(CliError::Usage(format!(
-            "{option}: {value} must be a finite number >= 0"
-        )))
-    }
-}
-
 /// Write DIR/data.csv, DIR/validation.csv and DIR/truth.toml.
 pub fn run(args: &SimulateArgs) -> Result<(), CliError> {
     let robot = load_robot(&args.robot)?;
@@ -69,9 +60,13 @@ pub fn run(args: &SimulateArgs) -> Result<(), CliError> {
             args.kind
         ))
     })?;
-    if args.poses == 0 {
-        return Err(CliError::Usage("--poses: must be at least 1".into()));
-    }
+    let poses = count_in(args.poses, "--poses", 1, MAX_POSES)?;
+    let validation_poses = count_in(
+        args.validation_poses.unwrap_or(poses),
+        "--validation-poses",
+        0,
+        MAX_POSES,
+    )?;
     let errors = match args.errors.as_deref() {
         None => None,
         Some("table6.3") => {
@@ -92,8 +87,8 @@ pub fn run(args: &SimulateArgs) -> Result<(), CliError> {
     };
     let spec = SimulationSpec {
         kind,
-        poses: args.poses,
-        validation_poses: args.validation_poses.unwrap_or(args.poses),
+        poses,
+        validation_poses,
         error_sigma: non_negative(args.error_sigma, "--error-sigma")?,
         base_errors: args.base_errors,
         noise: Noise {
