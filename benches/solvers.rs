@@ -2,7 +2,8 @@
 //! noise-free pose measurements of the Table 6.3 errors (thesis §6).
 //!
 //! Goals: `lm` ≤ 1 ms, `linear` ≤ 1 ms, `qp` ≤ 5 ms, `nelder-mead` ≤ 50 ms,
-//! `ga` (population 50 × 250 generations) ≤ 50 ms, `ga-lm` (to the noise floor) ≤ 20 ms.
+//! `ga` (population 50 × 250 generations) ≤ 50 ms, `ga-lm` (to the noise floor) ≤ 20 ms;
+//! `pso` (40 particles × 1000 iterations) has no goal.
 //!
 //! MRR-1's 18 parameters have rank 12 from pose data (`mrrcal analyze`). `lm` steps in
 //! the identifiable subspace by default; `lm subspace=full` is plain MINPACK, which
@@ -48,6 +49,7 @@ const CASES: &[(&str, &[&str])] = &[
     ("nelder-mead", &[]),
     ("ga", &["population=50", "generations=250"]),
     ("ga-lm", &[]),
+    ("pso", &[]),
 ];
 
 fn solvers(c: &mut Criterion) {

@@ -19,6 +19,8 @@ const CHEAP: &[&str] = &[
     "ga-lm.ga.generations=10",
     "--opt",
     "nelder-mead.max-iterations=2000",
+    "--opt",
+    "pso.max-iterations=100",
 ];
 
 /// Run `compare` in `dir` writing `NAME.md` there (a relative `--out`, so that the
@@ -153,7 +155,7 @@ fn mrr1_report_has_every_section_and_lm_qp_ga_lm_succeed() {
         assert!(md.contains(needle), "report lacks {needle}:\n{md}");
     }
     let rows = runs(&dir.path().join("mrr1-runs.csv"));
-    assert_eq!(rows.len(), 3 * 6);
+    assert_eq!(rows.len(), 3 * 7);
     for solver in ["lm", "qp", "ga-lm", "linear"] {
         assert_eq!(successes(&rows, solver), (3, 3), "{solver}");
     }

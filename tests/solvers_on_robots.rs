@@ -109,6 +109,10 @@ fn derivative_free_back_ends_improve_validation_at_least_tenfold() {
     for (solver, opts) in [
         ("nelder-mead", options(&[])),
         ("ga", options(&[("generations", "400")])),
+        (
+            "pso",
+            options(&[("lower", "-0.015"), ("upper", "0.015"), ("max-iterations", "400")]),
+        ),
     ] {
         let run = calibrate(&problem, solver, &opts, &x0, 1, Some(&sim.validation)).unwrap();
         let v = run.validation.unwrap();

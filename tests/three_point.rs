@@ -262,6 +262,7 @@ fn position_only_data_calibrate_with_every_back_end() {
             // The thesis's box ±0.005 is narrower than some of the injected errors
             // (σ = 0.003; the largest here is printed below): widen it.
             "qp" => [("lower", "-0.02"), ("upper", "0.02")].as_slice(),
+            "pso" => [("lower", "-0.02"), ("upper", "0.02"), ("max-iterations", "300")].as_slice(),
             _ => [].as_slice(),
         }
         .iter()
@@ -277,7 +278,7 @@ fn position_only_data_calibrate_with_every_back_end() {
         );
         // Local methods reach the noise level; the global searches, on their small
         // budgets, at least a five-fold improvement.
-        let needed = if matches!(*name, "ga" | "nelder-mead") {
+        let needed = if matches!(*name, "ga" | "nelder-mead" | "pso") {
             before / 5.0
         } else {
             1e-4

@@ -1,6 +1,6 @@
 //! Box bounds on the parameters, settable for all parameters and per parameter group.
 //! Bounds belong to the problem set-up (Ceres `SetParameterLowerBound`), not to a back
-//! end; the GA and the QP step read the same [`Bounds`].
+//! end; the GA, the QP step and the particle swarm read the same [`Bounds`].
 
 use crate::problem::{ParameterInfo, Vector};
 
@@ -130,7 +130,7 @@ mod tests {
     }
 }
 
-/// The bound options shared by the back ends that take bounds (`ga`, `qp`):
+/// The bound options shared by the back ends that take bounds (`ga`, `qp`, `pso`):
 /// `lower`, `upper` for all parameters and `group-bounds` per parameter group.
 #[derive(Debug, Clone, PartialEq)]
 pub struct BoundOptions {
@@ -180,5 +180,19 @@ impl BoundOptions {
     /// The bounds for a problem with these parameters.
     pub fn bounds(&self, params: &[ParameterInfo]) -> Result<Bounds, String> {
         Bounds::from_spec(self.lower, self.upper, &self.group_bounds, params)
+    }
+
+    /// [`Self::bounds`] for back end `solver`: a spec the parameters do not fit (an
+    /// unknown group) is its set-up error.
+    pub fn bounds_for(
+        &self,
+        solver: &str,
+        params: &[ParameterInfo],
+    ) -> Result<Bounds, crate::error::SolverError> {
+        self.bounds(params)
+            .map_err(|reason| crate::error::SolverError::Setup {
+                solver: solver.into(),
+                reason: format!("bounds: {reason}"),
+            })
     }
 }

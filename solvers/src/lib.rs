@@ -12,6 +12,7 @@
 //! outcomes are a [`record::TerminationStatus`].
 #![warn(missing_docs)]
 
+mod argmin_observer;
 pub mod backend;
 pub mod bounds;
 pub mod error;
@@ -28,4 +29,5 @@ pub mod ga_lm;
 pub mod linear;
 pub mod lm;
 pub mod nelder_mead;
+pub mod pso;
 pub mod qp;

@@ -5,7 +5,7 @@ use crate::error::SolverError;
 use crate::options::{OptionMap, OptionSpec};
 use crate::problem::Vector;
 use crate::record::RunRecord;
-use crate::{ga::Ga, ga_lm::GaLm, linear::Linear, lm::Lm, nelder_mead::NelderMead, qp::Qp};
+use crate::{ga::Ga, ga_lm::GaLm, linear::Linear, lm::Lm, nelder_mead::NelderMead, pso::Pso, qp::Qp};
 
 /// Names of all back ends, in listing order.
 pub const SOLVER_NAMES: &[&str] = &[
@@ -15,6 +15,7 @@ pub const SOLVER_NAMES: &[&str] = &[
     Ga::NAME,
     GaLm::NAME,
     Qp::NAME,
+    Pso::NAME,
 ];
 
 /// A back end's name, summary and options, for listings.
@@ -60,6 +61,10 @@ macro_rules! dispatch {
             }
             n if n == Qp::NAME => {
                 type $backend = Qp;
+                $body
+            }
+            n if n == Pso::NAME => {
+                type $backend = Pso;
                 $body
             }
             other => Err(unknown(other)),

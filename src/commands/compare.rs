@@ -49,7 +49,7 @@ pub struct CompareArgs {
     #[arg(long, requires = "data")]
     pub truth: Option<String>,
     /// Solver entries, comma-separated, each NAME[:opt=v[:opt=v]] (e.g. linear:category=1);
-    /// default: the study's list (linear,lm,nelder-mead,ga,ga-lm,qp).
+    /// default: the study's list (linear,lm,nelder-mead,ga,ga-lm,qp,pso).
     #[arg(long, value_delimiter = ',')]
     pub solvers: Option<Vec<String>>,
     /// Option for every entry of a back end, SOLVER.NAME=VALUE (repeatable), e.g. ga.generations=30.
@@ -382,7 +382,7 @@ pub fn run_card(
         put(
             "study defaults",
             format!(
-                "bounded back ends (`ga`, `qp`, `ga-lm`'s GA phase): lower/upper = ±{} (5 × the largest of σ and \
+                "bounded back ends (`ga`, `qp`, `pso`, `ga-lm`'s GA phase): lower/upper = ±{} (5 × the largest of σ and \
                  the start levels, at least 0.005) unless set",
                 (5.0 * widest).max(mrrcal_solvers::bounds::BoundOptions::THESIS_BOUND)
             ),

@@ -24,7 +24,7 @@
 //! adds a perturbed start as wrong as the errors themselves (start levels 0 and
 //! 0.03). Every other study starts from the nominal model only.
 //!
-//! **Bounds.** The bounded back ends (`ga`, `qp`, the GA phase of `ga-lm`) get the
+//! **Bounds.** The bounded back ends (`ga`, `qp`, `pso`, the GA phase of `ga-lm`) get the
 //! study default `lower = −5s`, `upper = 5s`, s the largest of σ and the
 //! start-perturbation levels (at least the thesis's ±0.005), so that the box holds
 //! the truth and the starts. The thesis's ±0.005 box is 1.7σ for σ = 0.003 and
@@ -64,7 +64,7 @@ pub const BUILTIN_STUDIES: &[&str] = &["mrr1", "mrr1-position", "mrr1-hard", "mr
 pub const VALIDATION_POSES: usize = 50;
 
 /// Back ends in the default `--solvers` list.
-pub const DEFAULT_SOLVERS: &[&str] = &["linear", "lm", "nelder-mead", "ga", "ga-lm", "qp"];
+pub const DEFAULT_SOLVERS: &[&str] = &["linear", "lm", "nelder-mead", "ga", "ga-lm", "qp", "pso"];
 
 /// How a simulated study's instances are drawn.
 #[derive(Debug, Clone, PartialEq)]
@@ -231,6 +231,7 @@ pub fn default_bounds(scale: f64) -> Vec<DefaultOption> {
         ("ga", "lower", "upper"),
         ("qp", "lower", "upper"),
         ("ga-lm", "ga.lower", "ga.upper"),
+        ("pso", "lower", "upper"),
     ] {
         for (name, value) in [(lower, -bound), (upper, bound)] {
             out.push(DefaultOption {

@@ -251,13 +251,7 @@ pub fn solve<P: Solvable>(
 ) -> Result<SolverOutcome, SolverError> {
     options.validate().map_err(|v| v.into_error(Ga::NAME))?;
     let problem = evaluator.problem();
-    let bounds = options
-        .bounds
-        .bounds(&problem.parameters())
-        .map_err(|reason| SolverError::Setup {
-            solver: Ga::NAME.into(),
-            reason,
-        })?;
+    let bounds = options.bounds.bounds_for(Ga::NAME, &problem.parameters())?;
     let blocks = problem.num_blocks();
     if options.configurations > blocks {
         return Err(SolverError::InvalidOption {

@@ -6,7 +6,7 @@
 //! The start simplex is x₀ and x₀ + `initial-step`·eᵢ for every axis i, an absolute
 //! step: the calibration errors Δg are of order 1e-3 (m, rad) and start at zero, so
 //! the default 0.002 spans them. Iterations are argmin's; the history has one entry
-//! per iteration at the best vertex (see `observer.rs`). argmin stops on the spread of
+//! per iteration at the best vertex (see [`crate::argmin_observer`]). argmin stops on the spread of
 //! the vertex values, so a simplex straddling a minimiser with equal values at its
 //! vertices (possible in one dimension) stops early.
 //!
@@ -14,8 +14,7 @@
 //! point the simplex moves away from; argmin would otherwise panic on an error at
 //! its start simplex); the run is `Diverged` when no vertex has a finite value.
 
-mod observer;
-
+use crate::argmin_observer::{Cost, Tracker};
 use crate::backend::{Backend, RunContext, Solvable, SolverOutcome};
 use crate::error::SolverError;
 use crate::evaluation::{CostKind, Evaluator, Objective};
@@ -25,7 +24,6 @@ use crate::record::{Termination, TerminationStatus};
 use argmin::core::observers::ObserverMode;
 use argmin::core::{Executor, State, TerminationReason};
 use argmin::solver::neldermead::NelderMead as ArgminNelderMead;
-use observer::{Cost, Tracker};
 use std::time::Duration;
 
 /// Options of `nelder-mead`.

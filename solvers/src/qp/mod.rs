@@ -387,11 +387,7 @@ impl Backend for Qp {
     fn solve<P: Solvable>(context: &RunContext<P>, options: &Options) -> Result<SolverOutcome, SolverError> {
         let bounds = options
             .bounds
-            .bounds(&context.evaluator.problem().parameters())
-            .map_err(|reason| SolverError::Setup {
-                solver: Self::NAME.into(),
-                reason: format!("bounds: {reason}"),
-            })?;
+            .bounds_for(Self::NAME, &context.evaluator.problem().parameters())?;
         minimize(&context.evaluator, &context.x0, &bounds, options)
     }
 }

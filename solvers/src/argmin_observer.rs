@@ -1,18 +1,23 @@
-//! The objective as argmin's [`CostFunction`], and the per-iteration history.
+//! A scalar objective as argmin's [`CostFunction`], and the per-iteration history, for
+//! the back ends built on argmin's solvers (`nelder-mead`, `pso`).
 //!
 //! argmin's observers must be `'static`, so one cannot hold the [`Evaluator`]. The
-//! observer therefore only leaves the iteration number and best vertex in a shared
+//! observer therefore only leaves the iteration number and best point in a shared
 //! slot; the [`Tracker`] writes it to the history just before the next evaluation
 //! (and once after the run). No evaluation happens in between, so the entry carries
 //! exactly the evaluation counts at the end of its iteration.
+//!
+//! A failed or non-finite objective value is handed to argmin as +∞ (a point to move
+//! away from) and counted for a note.
 
 use crate::evaluation::{Evaluator, Objective};
 use crate::problem::{Residuals, Vector};
 use argmin::core::observers::Observe;
-use argmin::core::{CostFunction, Error, IterState, State, KV};
+use argmin::core::{CostFunction, Error, IterState, PopulationState, State, KV};
+use argmin::solver::particleswarm::Particle;
 use std::sync::{Arc, Mutex, MutexGuard, PoisonError};
 
-/// Iteration number and best vertex waiting to be recorded.
+/// Iteration number and best point waiting to be recorded.
 type Slot = Arc<Mutex<Option<(usize, Vector)>>>;
 
 fn lock<T>(mutex: &Mutex<T>) -> MutexGuard<'_, T> {
@@ -27,7 +32,7 @@ struct BadValues {
 }
 
 /// Evaluates the objective for argmin and keeps the history.
-pub(super) struct Tracker<'t, P> {
+pub(crate) struct Tracker<'t, P> {
     evaluator: &'t Evaluator<'t, P>,
     objective: &'t Objective<'t>,
     pending: Slot,
@@ -46,8 +51,8 @@ impl<'t, P: Residuals> Tracker<'t, P> {
     }
 
     /// The observer feeding this tracker's history.
-    pub fn observer(&self) -> BestVertexObserver {
-        BestVertexObserver {
+    pub fn observer(&self) -> BestPointObserver {
+        BestPointObserver {
             pending: Arc::clone(&self.pending),
         }
     }
@@ -72,7 +77,7 @@ impl<'t, P: Residuals> Tracker<'t, P> {
 }
 
 /// argmin's view of a [`Tracker`].
-pub(super) struct Cost<'t, P>(pub &'t Tracker<'t, P>);
+pub(crate) struct Cost<'t, P>(pub &'t Tracker<'t, P>);
 
 impl<P: Residuals> CostFunction for Cost<'_, P> {
     type Param = Vector;
@@ -93,36 +98,47 @@ impl<P: Residuals> CostFunction for Cost<'_, P> {
     }
 }
 
-/// Leaves (iteration, best vertex) for the [`Tracker`]: iteration 0 is the start simplex.
-pub(super) struct BestVertexObserver {
+/// The best point of an argmin state: the best vertex of a simplex, the position of
+/// a swarm's best particle.
+pub(crate) trait BestPoint: State {
+    /// The best point so far, if any.
+    fn best_point(&self) -> Option<&Vector>;
+}
+
+impl BestPoint for IterState<Vector, (), (), (), (), f64> {
+    fn best_point(&self) -> Option<&Vector> {
+        self.get_best_param()
+    }
+}
+
+impl BestPoint for PopulationState<Particle<Vector, f64>, f64> {
+    fn best_point(&self) -> Option<&Vector> {
+        self.get_best_param().map(|particle| &particle.position)
+    }
+}
+
+/// Leaves (iteration, best point) for the [`Tracker`]: iteration 0 is the start
+/// (simplex, swarm).
+pub(crate) struct BestPointObserver {
     pending: Slot,
 }
 
-impl BestVertexObserver {
-    fn leave(&self, iteration: usize, state: &IterState<Vector, (), (), (), (), f64>) {
-        if let Some(best) = state.get_best_param() {
+impl BestPointObserver {
+    fn leave<S: BestPoint>(&self, iteration: usize, state: &S) {
+        if let Some(best) = state.best_point() {
             *lock(&self.pending) = Some((iteration, best.clone()));
         }
     }
 }
 
-impl Observe<IterState<Vector, (), (), (), (), f64>> for BestVertexObserver {
-    fn observe_init(
-        &mut self,
-        _name: &str,
-        state: &IterState<Vector, (), (), (), (), f64>,
-        _kv: &KV,
-    ) -> Result<(), Error> {
+impl<S: BestPoint> Observe<S> for BestPointObserver {
+    fn observe_init(&mut self, _name: &str, state: &S, _kv: &KV) -> Result<(), Error> {
         self.leave(0, state);
         Ok(())
     }
 
     /// Called before argmin increments its counter: `get_iter()` iterations were done before this one.
-    fn observe_iter(
-        &mut self,
-        state: &IterState<Vector, (), (), (), (), f64>,
-        _kv: &KV,
-    ) -> Result<(), Error> {
+    fn observe_iter(&mut self, state: &S, _kv: &KV) -> Result<(), Error> {
         self.leave(state.get_iter() as usize + 1, state);
         Ok(())
     }
