@@ -91,6 +91,15 @@ pub fn run_backend<B: Backend, P: Solvable>(
             reason: "the problem has no free parameters".into(),
         });
     }
+    // A non-finite start is no point to start from: the start cost is not a number,
+    // so no outcome could be compared with it (population back ends would ignore it
+    // and report convergence from a NaN start cost).
+    if let Some((value, p)) = x0.iter().zip(problem.parameters()).find(|(v, _)| !v.is_finite()) {
+        return Err(SolverError::Setup {
+            solver: B::NAME.into(),
+            reason: format!("start value {value} of parameter {} is not finite", p.name),
+        });
+    }
     let counters = Counters::default();
     let context = RunContext {
         evaluator: Evaluator::new(problem, &counters),
@@ -138,4 +147,76 @@ pub fn run_backend<B: Backend, P: Solvable>(
         notes: outcome.notes,
         solve_seconds,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use crate::linear::{JacobianModel, LinearConfig, LinearModelSource};
+    use crate::options::OptionMap;
+    use crate::problem::{Blocks, Jacobian, Matrix, Merit, ProblemError, Residuals, Vector};
+    use crate::{error::SolverError, record::TerminationStatus, registry};
+
+    /// r(x) = x − 1: one parameter, minimum 0 at x = 1.
+    struct Shift;
+
+    impl Residuals for Shift {
+        fn num_params(&self) -> usize {
+            1
+        }
+        fn num_residuals(&self) -> usize {
+            1
+        }
+        fn residuals(&self, x: &Vector) -> Result<Vector, ProblemError> {
+            Ok(x.add_scalar(-1.0))
+        }
+    }
+
+    impl Jacobian for Shift {
+        fn jacobian(&self, _: &Vector) -> Result<Matrix, ProblemError> {
+            Ok(Matrix::from_element(1, 1, 1.0))
+        }
+    }
+
+    impl Merit for Shift {
+        fn merit(&self, x: &Vector) -> Result<f64, ProblemError> {
+            Ok(self.residuals(x)?.amax())
+        }
+    }
+
+    impl Blocks for Shift {
+        fn num_blocks(&self) -> usize {
+            1
+        }
+        fn restrict(&self, _: &[usize]) -> Self {
+            Shift
+        }
+    }
+
+    impl LinearModelSource for Shift {
+        type Model<'a> = JacobianModel<'a, Shift>;
+        fn linear_model<'a>(&'a self, x0: &Vector, _: LinearConfig) -> Result<Self::Model<'a>, ProblemError> {
+            Ok(JacobianModel::new(self, x0))
+        }
+    }
+
+    /// A NaN or infinite start is a setup error for every back end: before, `pso`
+    /// panicked in argmin (sampling the empty range between NaN and 0) and `ga-lm`
+    /// reported `converged` from a start cost of NaN, its GA having ignored x₀.
+    #[test]
+    fn every_back_end_refuses_a_start_that_is_not_finite() {
+        for name in registry::SOLVER_NAMES {
+            for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+                match registry::run(name, &OptionMap::new(), &Shift, &Vector::from_element(1, bad), 1) {
+                    Err(SolverError::Setup { reason, .. }) => {
+                        assert_eq!(reason, format!("start value {bad} of parameter x0 is not finite"))
+                    }
+                    other => panic!("{name} from {bad}: {other:?}"),
+                }
+            }
+        }
+        // A finite start still runs.
+        let record = registry::run("lm", &OptionMap::new(), &Shift, &Vector::zeros(1), 1).unwrap();
+        assert_eq!(record.termination.status, TerminationStatus::Converged);
+        assert!((record.parameters[0] - 1.0).abs() < 1e-12);
+    }
 }

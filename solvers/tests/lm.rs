@@ -356,7 +356,7 @@ fn a_direction_invisible_only_at_the_start_is_taken_up_once_it_can_be_seen() {
         record
             .notes
             .iter()
-            .any(|n| n.contains("the Jacobian saw 2 directions, 1 before")),
+            .any(|n| n.contains("Gauss-Newton step over the 2 directions")),
         "{:?}",
         record.notes
     );

@@ -34,6 +34,10 @@ pub(super) struct Observed {
     pub jacobians: usize,
     /// ½‖r‖² of the last residual evaluation, if it was at the current parameters.
     pub cost_here: Option<f64>,
+    /// With a subspace: that evaluation's residuals.
+    pub residual_here: Option<Vector>,
+    /// ½‖r‖² of the first residual evaluation (at the start of the first round).
+    pub start_cost: Option<f64>,
     /// Whether the last residual evaluation was finite.
     pub last_finite: bool,
     /// Residual evaluations that failed or were not finite.
@@ -46,6 +50,8 @@ pub(super) struct Observed {
     pub recorded_at: Option<Vector>,
     /// With a subspace: the problem's whole Jacobian at `recorded_at`, if it was finite.
     pub jacobian_at_record: Option<Matrix>,
+    /// With a subspace: the residuals at `recorded_at`.
+    pub residual_at_record: Option<Vector>,
 }
 
 /// The affine subspace x = origin + basis·z of the problem's parameters the crate
@@ -123,7 +129,9 @@ impl<P: Jacobian> LeastSquaresProblem<f64, Dyn, Dyn> for Adapter<'_, '_, P> {
             None => coordinates.clone(),
         };
         self.start_jacobian.get_mut().take();
-        self.observed.get_mut().cost_here = None;
+        let observed = self.observed.get_mut();
+        observed.cost_here = None;
+        observed.residual_here = None;
     }
 
     fn params(&self) -> Vector {
@@ -141,6 +149,10 @@ impl<P: Jacobian> LeastSquaresProblem<f64, Dyn, Dyn> for Adapter<'_, '_, P> {
         };
         let cost = half_squared_norm(&r);
         observed.cost_here = Some(cost);
+        observed.start_cost.get_or_insert(cost);
+        if self.subspace.is_some() {
+            observed.residual_here = Some(r.clone());
+        }
         observed.last_finite = cost.is_finite();
         if !observed.last_finite {
             observed.bad_residuals += 1;
@@ -161,6 +173,7 @@ impl<P: Jacobian> LeastSquaresProblem<f64, Dyn, Dyn> for Adapter<'_, '_, P> {
         }
         observed.recorded_at = Some(self.x.clone());
         observed.jacobian_at_record = None;
+        observed.residual_at_record = observed.residual_here.clone();
         observed.jacobians += 1;
         let evaluated = match self.start_jacobian.borrow_mut().take() {
             Some(evaluated) => evaluated,

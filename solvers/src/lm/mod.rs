@@ -22,10 +22,14 @@
 //! x = x₀ + B z, B = D⁻¹[v₁ … vᵣ] from the SVD of the column-scaled J(x₀)
 //! ([`identifiable_basis`]), and sees the Jacobian J B. This is the truncated-SVD
 //! Gauss–Newton step (least scaled norm among steps of equal effect) with the subspace
-//! fixed at the start. When the crate converges, the Jacobian there is analysed again:
-//! if it sees more directions than the subspace had (a start where some parameter had
-//! no effect, as b₂ at b₁ = 0 in b₁(1 − e^{−b₂x})), LM goes on from there in the new
-//! subspace, until the rank stops growing. The budget (`patience`) is per such round.
+//! fixed at the start. Where the crate converges, the Jacobian is analysed again: the
+//! directions it sees there may differ from those at the start, in number (a start
+//! where some parameter had no effect, as b₂ at b₁ = 0 in b₁(1 − e^{−b₂x})) or, far
+//! from the start, in orientation. If the Gauss–Newton step over all of them predicts
+//! a reduction of ½‖r‖² above `ftol`·cost and above ε·(cost at the start) — below
+//! that it is round-off of a zero-residual fit — LM goes on from there in the new
+//! subspace, for at most [`MAX_ROUNDS`] rounds (then `budget-exhausted`). The budget
+//! (`patience`) is per round.
 
 mod adapter;
 
@@ -252,30 +256,26 @@ pub fn minimize<P: Jacobian>(
     let mut observed = Observed::default();
     let mut notes = Vec::new();
     let analyse = |jacobian| Analysis::of(jacobian, options.rank_tolerance);
-    // The analysis the next round starts from (StepSpace::Identifiable only), and the
-    // dimension of the last round's subspace.
+    // The analysis the next round starts from (StepSpace::Identifiable only).
     let mut analysis =
         (options.step_space == StepSpace::Identifiable).then(|| analyse(evaluator.jacobian(x0)));
-    let mut rank_before: Option<usize> = None;
+    let mut rounds = 0;
+    // A further reduction still predicted when the rounds ran out.
+    let mut unfinished = None;
     let (report, crate_params) = loop {
+        rounds += 1;
         let (subspace, start_jacobian) = match analysis.take() {
             None => (None, None),
             Some(Analysis { jacobian, basis }) => {
                 let rank = basis.as_ref().map_or(n, |b| b.ncols());
-                match rank_before {
-                    None if rank > 0 && rank < n => notes.push(format!(
+                if rounds == 1 && rank > 0 && rank < n {
+                    notes.push(format!(
                         "steps held to the {rank} of {n} directions the Jacobian at the start can see \
                          (rank-tolerance {:e}); the {} it cannot see stay as at the start",
                         options.rank_tolerance,
                         n - rank
-                    )),
-                    Some(before) => notes.push(format!(
-                        "at iteration {} the Jacobian saw {rank} directions, {before} before: continued along them",
-                        observed.jacobians
-                    )),
-                    None => {}
+                    ));
                 }
-                rank_before = Some(rank);
                 let subspace = basis
                     .filter(|b| b.ncols() > 0 && b.ncols() < n)
                     .map(|basis| Subspace {
@@ -298,24 +298,59 @@ pub fn minimize<P: Jacobian>(
         if !(in_subspace && converged) {
             break (report, crate_params);
         }
-        // Converged in the subspace: once more if the Jacobian here sees more directions.
-        let here = analyse(match observed.jacobian_at_record.take() {
-            Some(j) if observed.recorded_at.as_ref() == Some(&x) => Ok(j),
-            _ => evaluator.jacobian(&x),
-        });
-        let sees_more = matches!(
-            (here.basis.as_ref().map(|b| b.ncols()), rank_before),
-            (Some(now), Some(before)) if now > before
-        );
-        if !sees_more {
+        // Converged in the subspace: the directions the Jacobian sees here may have
+        // turned away from those at the round's start. Once more if a Gauss–Newton
+        // step over all of them predicts a reduction worth a round.
+        let recorded_here = observed.recorded_at.as_ref() == Some(&x);
+        let (jacobian, residual) = match (
+            observed.jacobian_at_record.take(),
+            observed.residual_at_record.take(),
+        ) {
+            (Some(j), Some(r)) if recorded_here => (Ok(j), Ok(r)),
+            _ => (evaluator.jacobian(&x), evaluator.residuals(&x)),
+        };
+        let here = analyse(jacobian);
+        let predicted = match (&here, &residual) {
+            (
+                Analysis {
+                    jacobian: Ok(j),
+                    basis: Some(b),
+                },
+                Ok(r),
+            ) => gauss_newton_reduction(j, b, r),
+            _ => 0.0,
+        };
+        let cost = report.objective_function;
+        let start_cost = observed.start_cost.unwrap_or(cost);
+        if !(predicted > options.ftol * cost && predicted > f64::EPSILON * start_cost) {
             break (report, crate_params);
         }
+        if rounds == MAX_ROUNDS {
+            unfinished = Some(predicted);
+            break (report, crate_params);
+        }
+        notes.push(format!(
+            "at iteration {} (cost {cost:e}) a Gauss-Newton step over the {} directions the Jacobian \
+             sees there predicted a further reduction of {predicted:e}: continued along them",
+            observed.jacobians,
+            here.basis.as_ref().map_or(n, |b| b.ncols())
+        ));
         analysis = Some(here);
     };
     if report.objective_function.is_finite() && observed.recorded_at.as_ref() != Some(&x) {
         evaluator.record_cost(observed.jacobians, report.objective_function, &[]);
     }
-    let termination = termination(&report, &observed, options, crate_params);
+    let mut termination = termination(&report, &observed, options, crate_params);
+    if let Some(predicted) = unfinished {
+        termination = Termination::new(
+            TerminationStatus::BudgetExhausted,
+            format!(
+                "{MAX_ROUNDS} rounds of subspace steps, and a Gauss-Newton step over all the visible \
+                 directions still predicts a reduction of {predicted:e} ({})",
+                termination.message
+            ),
+        );
+    }
     let mut outcome = SolverOutcome::new(x, termination, observed.jacobians);
     outcome.notes = notes;
     if let Some(first) = &observed.first_bad_residual {
@@ -325,6 +360,29 @@ pub fn minimize<P: Jacobian>(
         ));
     }
     Ok(outcome)
+}
+
+/// Most rounds of subspace steps in one run (each starts where the last converged,
+/// in the directions the Jacobian sees there).
+pub const MAX_ROUNDS: usize = 10;
+
+/// The reduction of ½‖r‖² that the Gauss–Newton step over the directions `basis`
+/// predicts, ½‖P r‖², P the orthogonal projector onto the range of G = J·B. With B
+/// from [`identifiable_basis`] the columns of G = U Σ are orthogonal, so
+/// ½‖P r‖² = ½ Σᵢ (gᵢᵀr)²/‖gᵢ‖².
+fn gauss_newton_reduction(jacobian: &Matrix, basis: &Matrix, residual: &Vector) -> f64 {
+    let g = jacobian * basis;
+    0.5 * g
+        .column_iter()
+        .map(|column| {
+            let norm2 = column.norm_squared();
+            if norm2 > 0.0 {
+                column.dot(residual).powi(2) / norm2
+            } else {
+                0.0
+            }
+        })
+        .sum::<f64>()
 }
 
 /// A Jacobian evaluation and, if it gave a finite J, the basis of the directions J

@@ -6,7 +6,7 @@
 //! The start simplex is x₀ and x₀ + `initial-step`·eᵢ for every axis i, an absolute
 //! step: the calibration errors Δg are of order 1e-3 (m, rad) and start at zero, so
 //! the default 0.002 spans them. Iterations are argmin's; the history has one entry
-//! per iteration at the best vertex (see [`crate::argmin_observer`]). argmin stops on the spread of
+//! per iteration at the best vertex (see `argmin_observer.rs`). argmin stops on the spread of
 //! the vertex values, so a simplex straddling a minimiser with equal values at its
 //! vertices (possible in one dimension) stops early.
 //!

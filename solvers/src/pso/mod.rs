@@ -10,7 +10,7 @@
 //! starts with one particle at x₀ (clamped into the box) and the others uniform in the
 //! box, each with a velocity uniform in [l − x, u − x] (SPSO 2011), all from the
 //! run's seed. Iterations are argmin's; the history has one entry per iteration at
-//! the swarm's best point ([`crate::argmin_observer`]).
+//! the swarm's best point (`argmin_observer.rs`).
 //!
 //! The swarm has no convergence test of its own: it runs its budget, or stops
 //! (`converged`) when the best objective reaches `target-cost`.
@@ -147,6 +147,9 @@ pub fn minimize<P: Residuals>(
             "start point has {} entries, the problem has {n} parameters (at least one needed)",
             x0.len()
         )));
+    }
+    if x0.iter().any(|v| !v.is_finite()) {
+        return Err(setup(format!("start point {x0} is not finite")));
     }
     if bounds.lower.len() != n {
         return Err(setup(format!(
