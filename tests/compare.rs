@@ -480,3 +480,55 @@ mod library {
         assert!((seen_error - step).abs() < 1e-12, "{seen_error}");
     }
 }
+
+/// `--history` writes every run's history beside the report: per run, the rows end at
+/// the run's final cost, start where the back end starts, and iterations and
+/// evaluation counts never go back.
+#[test]
+fn history_csv_holds_every_run_history() {
+    let dir = tempfile::tempdir().unwrap();
+    let args = [
+        "--problem",
+        "mrr1",
+        "--trials",
+        "2",
+        "--solvers",
+        "lm,nelder-mead,ga",
+        "--opt",
+        "ga.generations=5",
+        "--no-timing",
+        "--history",
+    ];
+    compare(dir.path(), "h", &args);
+    let md = std::fs::read_to_string(dir.path().join("h.md")).unwrap();
+    assert!(md.contains("[h-history.csv](h-history.csv)"), "{md}");
+    assert!(md.contains("--history --out h.md"), "{md}");
+    let history = runs(&dir.path().join("h-history.csv"));
+    for run in runs(&dir.path().join("h-runs.csv")) {
+        let mine: Vec<_> = history
+            .iter()
+            .filter(|h| h["trial"] == run["trial"] && h["solver"] == run["solver"])
+            .collect();
+        let number = |s: &str| s.parse::<f64>().unwrap();
+        let (first, last) = (mine.first().unwrap(), mine.last().unwrap());
+        // LM's history starts at x0, Nelder–Mead's at the best vertex of a start simplex
+        // that holds x0 (the GA's at the fittest of a random population: no bound).
+        match run["solver"].as_str() {
+            "lm" => assert_eq!(number(&first["cost"]), number(&run["initial_cost"]), "{run:?}"),
+            "nelder-mead" => assert!(number(&first["cost"]) <= number(&run["initial_cost"]), "{run:?}"),
+            _ => {}
+        }
+        assert_eq!(number(&last["cost"]), number(&run["final_cost"]), "{run:?}");
+        for key in ["iteration", "residual_evaluations", "jacobian_evaluations"] {
+            assert!(
+                mine.windows(2).all(|w| number(&w[0][key]) <= number(&w[1][key])),
+                "{key} goes back in {run:?}"
+            );
+        }
+        assert!(number(&last["residual_evaluations"]) <= number(&run["residual_evaluations"]));
+    }
+    // Without the flag there is no history file.
+    let plain = tempfile::tempdir().unwrap();
+    compare(plain.path(), "h", &args[..args.len() - 1]);
+    assert!(!plain.path().join("h-history.csv").exists());
+}

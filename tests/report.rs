@@ -348,6 +348,7 @@ fn markdown_report_matches_its_snapshot() {
         identifiability: Some("# Identifiability\n\nrank 2 of 2\n"),
         timing: true,
         stem: "fixture",
+        history: false,
     };
     let md = report.markdown();
     // Hand-checked facts the snapshot must contain.
@@ -406,6 +407,7 @@ fn drift_along_unidentifiable_directions_is_pointed_out() {
             identifiability: None,
             timing: false,
             stem: "fixture",
+            history: false,
         }
         .markdown()
     };

@@ -85,6 +85,9 @@ pub struct CompareArgs {
     /// Leave out wall times, date and machine, for byte-identical reports.
     #[arg(long)]
     pub no_timing: bool,
+    /// Also write every run's per-iteration history beside the report (STEM-history.csv).
+    #[arg(long)]
+    pub history: bool,
     /// The Markdown report to write; plots and CSV go beside it.
     #[arg(long)]
     pub out: PathBuf,
@@ -258,6 +261,7 @@ fn reproduce_command(args: &CompareArgs) -> String {
         ("fix", (!m.fix.is_empty()).then(|| m.fix.join(","))),
         ("w1", (m.w1 != 1.0).then(|| m.w1.to_string())),
         ("w2", (m.w2 != 1.0).then(|| m.w2.to_string())),
+        ("history", args.history.then(String::new)),
         ("out", Some(args.out.display().to_string())),
     ]);
     let mut out = "mrrcal compare".to_string();
@@ -463,6 +467,7 @@ pub fn run(args: &CompareArgs) -> Result<(), CliError> {
         identifiability: Some(&identifiability),
         timing: !args.no_timing,
         stem: &stem,
+        history: args.history,
     };
     let mut outputs = Outputs::new();
     outputs.add(&args.out, report.markdown());

@@ -459,6 +459,14 @@ pub fn render(report: &Report, files: &ReportFiles) -> String {
         files.runs,
         if report.timing { ", and the wall time" } else { "" }
     );
+    if let Some(history) = &files.history {
+        let _ = writeln!(
+            out,
+            "\n[{history}]({history}): every run's history, one row per iteration, with the evaluations \
+             used so far and the cost ½‖r‖² at the iterate (the best point for the population and simplex \
+             back ends)."
+        );
+    }
     let _ = write!(
         out,
         "\n## Definitions\n\n\

@@ -1,12 +1,14 @@
 //! The comparison report: Markdown rendered from the run records ([`markdown`]),
-//! convergence and ECDF plots as SVG ([`plots`]), and the per-run data as CSV
-//! ([`runs_csv`]), all beside the report and linked from it.
+//! convergence and ECDF plots as SVG ([`plots`]), the per-run data as CSV
+//! ([`runs_csv`]) and, on request, every run's history as CSV ([`history_csv`]), all
+//! beside the report and linked from it.
 //!
 //! Nothing in a report depends on the machine or the clock unless `timing` is on:
 //! with it off, the same study and seed give byte-identical files whatever the
 //! thread count (the wall times, the date and the machine description are the only
 //! things left out).
 
+pub mod history_csv;
 pub mod markdown;
 pub mod plots;
 pub mod runs_csv;
@@ -37,6 +39,8 @@ pub struct Report<'a> {
     pub timing: bool,
     /// File-name stem of the files beside the report (`mrr1` for `mrr1.md`).
     pub stem: &'a str,
+    /// Whether every run's history is written too.
+    pub history: bool,
 }
 
 /// The names of the files beside the report.
@@ -48,11 +52,14 @@ pub struct ReportFiles {
     pub ecdf: Vec<String>,
     /// Per-run CSV.
     pub runs: String,
+    /// Per-iteration CSV, when asked for.
+    pub history: Option<String>,
 }
 
 impl Report<'_> {
     /// File names: `STEM-convergence.svg`, `STEM-ecdf.svg` (with `-K` for level K
-    /// when there are several start levels) and `STEM-runs.csv`.
+    /// when there are several start levels), `STEM-runs.csv` and, with `history`,
+    /// `STEM-history.csv`.
     pub fn file_names(&self) -> ReportFiles {
         let levels = self.comparison.levels.len();
         let name = |kind: &str, level: usize| {
@@ -66,6 +73,7 @@ impl Report<'_> {
             convergence: (0..levels).map(|l| name("convergence", l)).collect(),
             ecdf: (0..levels).map(|l| name("ecdf", l)).collect(),
             runs: format!("{}-runs.csv", self.stem),
+            history: self.history.then(|| format!("{}-history.csv", self.stem)),
         }
     }
 
@@ -89,6 +97,9 @@ impl Report<'_> {
             ));
         }
         out.push((names.runs.clone(), runs_csv::write(self.comparison, self.timing)?));
+        if let Some(name) = names.history {
+            out.push((name, history_csv::write(self.comparison)?));
+        }
         Ok(out)
     }
 }
