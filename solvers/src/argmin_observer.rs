@@ -12,8 +12,11 @@
 
 use crate::evaluation::{Evaluator, Objective};
 use crate::problem::{Residuals, Vector};
+use crate::record::{SolverOutcome, Termination, TerminationStatus};
 use argmin::core::observers::Observe;
-use argmin::core::{CostFunction, Error, IterState, PopulationState, State, KV};
+use argmin::core::{
+    CostFunction, Error, IterState, OptimizationResult, PopulationState, State, TerminationReason, KV,
+};
 use argmin::solver::particleswarm::Particle;
 use std::sync::{Arc, Mutex, MutexGuard, PoisonError};
 
@@ -64,8 +67,46 @@ impl<'t, P: Residuals> Tracker<'t, P> {
         }
     }
 
+    /// The outcome of the argmin run that used this tracker: the best point (`start`
+    /// if argmin failed before it had one) with the status `termination` gives for
+    /// argmin's reason and the iteration count, `Diverged` with `none_finite` when the
+    /// best objective value is not finite, a numerical error when argmin failed; and
+    /// the note on bad objective values.
+    pub fn outcome<O, A, S: BestPoint>(
+        &self,
+        result: Result<OptimizationResult<O, A, S>, Error>,
+        start: &Vector,
+        none_finite: &str,
+        termination: impl FnOnce(Option<&TerminationReason>, usize) -> Termination,
+    ) -> SolverOutcome {
+        self.flush();
+        let mut outcome = match result {
+            Ok(result) => {
+                let state = result.state();
+                let x = state.best_point().cloned().unwrap_or_else(|| start.clone());
+                let iterations = state.get_iter() as usize;
+                let termination = if state.best_value().is_finite() {
+                    termination(state.get_termination_reason(), iterations)
+                } else {
+                    Termination::new(TerminationStatus::Diverged, none_finite)
+                };
+                SolverOutcome::new(x, termination, iterations)
+            }
+            Err(error) => SolverOutcome::new(
+                start.clone(),
+                Termination::new(
+                    TerminationStatus::NumericalError,
+                    format!("argmin failed: {error}"),
+                ),
+                0,
+            ),
+        };
+        outcome.notes.extend(self.bad_values_note());
+        outcome
+    }
+
     /// A note for the run record if some objective values were bad.
-    pub fn bad_values_note(&self) -> Option<String> {
+    fn bad_values_note(&self) -> Option<String> {
         let bad = lock(&self.bad);
         bad.first.as_ref().map(|first| {
             format!(
@@ -103,17 +144,26 @@ impl<P: Residuals> CostFunction for Cost<'_, P> {
 pub(crate) trait BestPoint: State {
     /// The best point so far, if any.
     fn best_point(&self) -> Option<&Vector>;
+    /// The objective there (∞ if there is none).
+    fn best_value(&self) -> f64;
 }
 
 impl BestPoint for IterState<Vector, (), (), (), (), f64> {
     fn best_point(&self) -> Option<&Vector> {
         self.get_best_param()
     }
+    fn best_value(&self) -> f64 {
+        self.get_best_cost()
+    }
 }
 
 impl BestPoint for PopulationState<Particle<Vector, f64>, f64> {
     fn best_point(&self) -> Option<&Vector> {
         self.get_best_param().map(|particle| &particle.position)
+    }
+    fn best_value(&self) -> f64 {
+        self.get_best_param()
+            .map_or(f64::INFINITY, |particle| particle.cost)
     }
 }
 

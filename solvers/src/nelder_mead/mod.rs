@@ -22,7 +22,7 @@ use crate::options::OptionReader;
 use crate::problem::{Residuals, Vector};
 use crate::record::{Termination, TerminationStatus};
 use argmin::core::observers::ObserverMode;
-use argmin::core::{Executor, State, TerminationReason};
+use argmin::core::{Executor, TerminationReason};
 use argmin::solver::neldermead::NelderMead as ArgminNelderMead;
 use std::time::Duration;
 
@@ -163,33 +163,12 @@ pub fn minimize<P: Residuals>(
             executor = executor.timeout(limit);
         }
     }
-    let result = executor.run();
-    tracker.flush();
-    let mut outcome = match result {
-        Ok(result) => {
-            let state = result.state();
-            let x = state.get_best_param().cloned().unwrap_or_else(|| x0.clone());
-            let iterations = state.get_iter() as usize;
-            let termination = if state.get_best_cost().is_finite() {
-                termination(state.get_termination_reason(), options, iterations)
-            } else {
-                Termination::new(
-                    TerminationStatus::Diverged,
-                    "no vertex of the simplex has a finite objective value",
-                )
-            };
-            SolverOutcome::new(x, termination, iterations)
-        }
-        Err(error) => SolverOutcome::new(
-            x0.clone(),
-            Termination::new(
-                TerminationStatus::NumericalError,
-                format!("argmin failed: {error}"),
-            ),
-            0,
-        ),
-    };
-    outcome.notes.extend(tracker.bad_values_note());
+    let outcome = tracker.outcome(
+        executor.run(),
+        x0,
+        "no vertex of the simplex has a finite objective value",
+        |reason, iterations| termination(reason, options, iterations),
+    );
     Ok(outcome)
 }
 

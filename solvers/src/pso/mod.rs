@@ -24,7 +24,7 @@ use crate::options::OptionReader;
 use crate::problem::{Residuals, Vector};
 use crate::record::{Termination, TerminationStatus};
 use argmin::core::observers::ObserverMode;
-use argmin::core::{CostFunction, Executor, State, TerminationReason};
+use argmin::core::{CostFunction, Executor, TerminationReason};
 use argmin::solver::particleswarm::{Particle, ParticleSwarm};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -205,34 +205,12 @@ pub fn minimize<P: Residuals>(
         })
         .add_observer(tracker.observer(), ObserverMode::Always)
         .run();
-    tracker.flush();
-    let mut outcome = match result {
-        Ok(result) => {
-            let state = result.state();
-            let best = state.get_best_param();
-            let x = best.map_or_else(|| start.clone(), |p| p.position.clone());
-            let iterations = state.get_iter() as usize;
-            let termination = if best.is_some_and(|p| p.cost.is_finite()) {
-                termination(state.get_termination_reason(), options)
-            } else {
-                Termination::new(
-                    TerminationStatus::Diverged,
-                    "no particle has a finite objective value",
-                )
-            };
-            SolverOutcome::new(x, termination, iterations)
-        }
-        Err(error) => SolverOutcome::new(
-            start,
-            Termination::new(
-                TerminationStatus::NumericalError,
-                format!("argmin failed: {error}"),
-            ),
-            0,
-        ),
-    };
-    outcome.notes.extend(tracker.bad_values_note());
-    Ok(outcome)
+    Ok(tracker.outcome(
+        result,
+        &start,
+        "no particle has a finite objective value",
+        |reason, _| termination(reason, options),
+    ))
 }
 
 /// A point uniform in the box [lower, upper] (a component with lower = upper is that value).
