@@ -69,15 +69,16 @@ impl<'t, P: Residuals> Tracker<'t, P> {
 
     /// The outcome of the argmin run that used this tracker: the best point (`start`
     /// if argmin failed before it had one) with the status `termination` gives for
-    /// argmin's reason and the iteration count, `Diverged` with `none_finite` when the
-    /// best objective value is not finite, a numerical error when argmin failed; and
-    /// the note on bad objective values.
+    /// argmin's reason and the iteration count (a reason it does not map is a
+    /// numerical error), `Diverged` with `none_finite` when the best objective value
+    /// is not finite, a numerical error when argmin failed; and the note on bad
+    /// objective values.
     pub fn outcome<O, A, S: BestPoint>(
         &self,
         result: Result<OptimizationResult<O, A, S>, Error>,
         start: &Vector,
         none_finite: &str,
-        termination: impl FnOnce(Option<&TerminationReason>, usize) -> Termination,
+        termination: impl FnOnce(&TerminationReason, usize) -> Option<Termination>,
     ) -> SolverOutcome {
         self.flush();
         let mut outcome = match result {
@@ -85,8 +86,16 @@ impl<'t, P: Residuals> Tracker<'t, P> {
                 let state = result.state();
                 let x = state.best_point().cloned().unwrap_or_else(|| start.clone());
                 let iterations = state.get_iter() as usize;
+                let reason = state.get_termination_reason();
                 let termination = if state.best_value().is_finite() {
-                    termination(state.get_termination_reason(), iterations)
+                    reason
+                        .and_then(|reason| termination(reason, iterations))
+                        .unwrap_or_else(|| {
+                            Termination::new(
+                                TerminationStatus::NumericalError,
+                                format!("argmin stopped unexpectedly: {reason:?}"),
+                            )
+                        })
                 } else {
                     Termination::new(TerminationStatus::Diverged, none_finite)
                 };

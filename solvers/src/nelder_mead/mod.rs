@@ -172,10 +172,10 @@ pub fn minimize<P: Residuals>(
     Ok(outcome)
 }
 
-/// Our status and message for argmin's termination reason.
-fn termination(reason: Option<&TerminationReason>, options: &Options, iterations: usize) -> Termination {
-    match reason {
-        Some(TerminationReason::SolverConverged) => Termination::new(
+/// Our status and message for argmin's termination reason, if it is one this back end stops on.
+fn termination(reason: &TerminationReason, options: &Options, iterations: usize) -> Option<Termination> {
+    Some(match reason {
+        TerminationReason::SolverConverged => Termination::new(
             TerminationStatus::Converged,
             format!(
                 "standard deviation of the objective over the simplex < sd-tolerance = {:e} \
@@ -183,22 +183,19 @@ fn termination(reason: Option<&TerminationReason>, options: &Options, iterations
                 options.sd_tolerance
             ),
         ),
-        Some(TerminationReason::MaxItersReached) => Termination::new(
+        TerminationReason::MaxItersReached => Termination::new(
             TerminationStatus::BudgetExhausted,
             format!("max-iterations = {} reached", options.max_iterations),
         ),
-        Some(TerminationReason::Timeout) => Termination::new(
+        TerminationReason::Timeout => Termination::new(
             TerminationStatus::BudgetExhausted,
             format!(
                 "max-seconds = {} reached after {iterations} iterations",
                 options.max_seconds
             ),
         ),
-        other => Termination::new(
-            TerminationStatus::NumericalError,
-            format!("argmin stopped unexpectedly: {other:?}"),
-        ),
-    }
+        _ => return None,
+    })
 }
 
 /// Back end `nelder-mead`.

@@ -224,25 +224,22 @@ fn uniform_in(lower: &Vector, upper: &Vector, rng: &mut ChaCha8Rng) -> Vector {
     )
 }
 
-/// Our status and message for argmin's termination reason.
-fn termination(reason: Option<&TerminationReason>, options: &Options) -> Termination {
-    match reason {
-        Some(TerminationReason::TargetCostReached) => Termination::new(
+/// Our status and message for argmin's termination reason, if it is one this back end stops on.
+fn termination(reason: &TerminationReason, options: &Options) -> Option<Termination> {
+    Some(match reason {
+        TerminationReason::TargetCostReached => Termination::new(
             TerminationStatus::Converged,
             format!("best objective <= target-cost = {:e}", options.target_cost),
         ),
-        Some(TerminationReason::MaxItersReached) => Termination::new(
+        TerminationReason::MaxItersReached => Termination::new(
             TerminationStatus::BudgetExhausted,
             format!(
                 "max-iterations = {} reached ({} particles)",
                 options.max_iterations, options.particles
             ),
         ),
-        other => Termination::new(
-            TerminationStatus::NumericalError,
-            format!("argmin stopped unexpectedly: {other:?}"),
-        ),
-    }
+        _ => return None,
+    })
 }
 
 /// Back end `pso`.
