@@ -39,6 +39,7 @@ fn one_module(joint: JointType) -> Robot {
             body: Vector3::from(BODY),
             pry: Vector3::zeros(),
             limits: Module::default_limits(joint),
+            ..Default::default()
         }],
         target: None,
         reconfiguration: None,

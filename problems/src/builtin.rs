@@ -25,6 +25,7 @@ fn module(joint: JointType, body: [f64; 3], pry_deg: [f64; 3], limits: Vec<[f64;
         body: Vector3::from(body),
         pry: Vector3::from(pry_deg.map(f64::to_radians)),
         limits,
+        ..Default::default()
     }
 }
 

@@ -313,6 +313,7 @@ mod tests {
                     body: Vector3::new(0.1 * i as f64, 0.2, -0.05),
                     pry: Vector3::new(0.3, -0.1 * i as f64, 0.7),
                     limits: Module::default_limits(joint),
+                    ..Default::default()
                 })
                 .collect(),
             target: None,

@@ -25,8 +25,52 @@ pub struct Module {
     pub body: Vector3<f64>,
     /// Static orientation θ_s, R_s = R_pry(θ_s) (rad).
     pub pry: Vector3<f64>,
-    /// One [min, max] per joint variable (rad or m).
+    /// One [min, max] per joint variable (rad or m). For a continuous joint, the
+    /// range that simulation and design sample from (the joint itself has no limit).
     pub limits: Vec<[f64; 2]>,
+    /// Whether the joint turns without limits (URDF `continuous`).
+    pub continuous: bool,
+    /// The names the module came with (a URDF joint and its links), if any.
+    pub names: ModuleNames,
+    /// Mass properties of the links the module moves with its joint (for the gravity
+    /// torques of the compliance model), if known.
+    pub inertial: Option<Inertial>,
+}
+
+impl Default for Module {
+    /// A `fixed` module with zero body vector and orientation, no names, no mass.
+    fn default() -> Self {
+        Module {
+            joint: JointType::Fixed,
+            body: Vector3::zeros(),
+            pry: Vector3::zeros(),
+            limits: Vec::new(),
+            continuous: false,
+            names: ModuleNames::default(),
+            inertial: None,
+        }
+    }
+}
+
+/// The names of a module (SPEC §2 `name`, `parent`, `child`): its joint's name (for
+/// a `fixed` tool module, the tool's) and the links before and after it.
+#[derive(Debug, Clone, PartialEq, Eq, Default)]
+pub struct ModuleNames {
+    /// The joint's name, e.g. `arm_3_joint`; unique within a robot.
+    pub name: Option<String>,
+    /// The parent link.
+    pub parent: Option<String>,
+    /// The child link.
+    pub child: Option<String>,
+}
+
+/// Mass and centre of mass of what a module carries (SPEC §2 `mass`, `com`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Inertial {
+    /// Mass (kg).
+    pub mass: f64,
+    /// Centre of mass in the module's frame after its joint (m).
+    pub com: Vector3<f64>,
 }
 
 impl Module {

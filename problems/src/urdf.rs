@@ -576,6 +576,7 @@ pub fn import(text: &str, file: &str, base: Option<&str>, tip: Option<&str>) -> 
             body: Vector3::zeros(),
             pry: pry(&s.r),
             limits: moving[k].limits.clone(),
+            ..Default::default()
         });
     }
     let s_tail = frame_in(n).then(&tail);
@@ -586,6 +587,7 @@ pub fn import(text: &str, file: &str, base: Option<&str>, tip: Option<&str>) -> 
             body: Vector3::zeros(),
             pry: pry(&s_tail.r),
             limits: Vec::new(),
+            ..Default::default()
         });
     }
     Ok(Robot {

@@ -188,6 +188,7 @@ pub fn parse(text: &str, file: &str) -> Result<Robot, InputError> {
             body,
             pry,
             limits,
+            ..Default::default()
         });
     }
     let target = match &parsed.target {
