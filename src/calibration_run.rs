@@ -1,19 +1,17 @@
 //! One calibration: a solver on a calibration problem, the calibrated robot, and its
 //! accuracy before and after — shared by `calibrate` and `compare`.
 
+use crate::setup::SetupRecord;
 use mrrcal_problems::accuracy::{accuracy, Accuracy};
 use mrrcal_problems::calibration::CalibrationProblem;
 use mrrcal_problems::measurement::Dataset;
-use mrrcal_problems::params::ParameterLayout;
 use mrrcal_problems::robot::{CalibrationInfo, Robot};
 use mrrcal_solvers::error::SolverError;
-use mrrcal_solvers::identifiability::{select_identifiable, DEFAULT_RANK_TOLERANCE};
 use mrrcal_solvers::options::OptionMap;
-use mrrcal_solvers::problem::{Jacobian, Vector};
+use mrrcal_solvers::problem::Vector;
 use mrrcal_solvers::record::{RunRecord, TerminationStatus};
 use mrrcal_solvers::registry;
 use serde::Serialize;
-use std::collections::BTreeSet;
 
 /// mrrcal's version, stated in every record and report.
 pub const VERSION: &str = env!("CARGO_PKG_VERSION");
@@ -30,6 +28,10 @@ pub struct BeforeAfter {
 /// A finished calibration.
 #[derive(Debug, Clone, Serialize)]
 pub struct CalibrationRun {
+    /// What the setup did (model, decisions, notes), when the run was set up from
+    /// files by [`crate::setup::prepare`]; beside the solver's own record.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub setup: Option<SetupRecord>,
     /// The solver's run record.
     pub record: RunRecord,
     /// Accuracy on the identification data.
@@ -78,6 +80,7 @@ pub fn calibrate_measured(
     ) || !record.final_cost.is_finite()
         || record.final_cost > record.initial_cost;
     Ok(CalibrationRun {
+        setup: None,
         data: measure(measured),
         validation: validation.map(measure),
         record,
@@ -123,126 +126,6 @@ pub fn calibrated_robot(problem: &CalibrationProblem, run: &CalibrationRun, date
         version: VERSION.to_string(),
     });
     robot
-}
-
-/// The free parameters of `problem` the data cannot see: the identifiability analysis
-/// of the Jacobian at x = 0 (`select_identifiable`, rank tolerance
-/// `DEFAULT_RANK_TOLERANCE`) keeps a subset of columns of full numerical rank; these
-/// are the others (one choice among equivalent ones: each is, as far as the data can
-/// tell, a combination of the kept ones).
-pub fn unidentifiable_parameters(problem: &CalibrationProblem) -> Result<Vec<String>, String> {
-    let x0 = Vector::zeros(problem.layout().len());
-    let jacobian = problem
-        .jacobian(&x0)
-        .map_err(|e| format!("identifiability analysis: {e}"))?;
-    let kept = select_identifiable(&jacobian, DEFAULT_RANK_TOLERANCE);
-    if kept.is_empty() {
-        return Err(format!(
-            "{}: the data cannot see any of the free parameters",
-            problem.dataset().name
-        ));
-    }
-    let names: Vec<String> = problem
-        .layout()
-        .parameters()
-        .into_iter()
-        .map(|p| p.name)
-        .collect();
-    Ok(names
-        .into_iter()
-        .enumerate()
-        .filter(|(k, _)| !kept.contains(k))
-        .map(|(_, n)| n)
-        .collect())
-}
-
-/// The problem with the parameters the data cannot see ([`unidentifiable_parameters`])
-/// fixed at zero: the layout is rebuilt without them. Returns the new problem and
-/// their names (empty: the problem unchanged).
-pub fn fix_unidentifiable(problem: &CalibrationProblem) -> Result<(CalibrationProblem, Vec<String>), String> {
-    let unseen = unidentifiable_parameters(problem)?;
-    if unseen.is_empty() {
-        return Ok((problem.clone(), unseen));
-    }
-    let layout = problem.layout();
-    let free: BTreeSet<String> = layout
-        .parameters()
-        .into_iter()
-        .map(|p| p.name)
-        .filter(|n| !unseen.contains(n))
-        .collect();
-    // Every candidate parameter that stays free is kept; the rest (the user's --fix and
-    // the unseen) are fixed.
-    let candidates = ParameterLayout::new(layout.modules(), layout.has_base(), &[])?;
-    let fixed: Vec<String> = candidates
-        .parameters()
-        .into_iter()
-        .map(|p| p.name)
-        .filter(|n| !free.contains(n))
-        .collect();
-    let new_layout = ParameterLayout::new(layout.modules(), layout.has_base(), &fixed)?;
-    let rebuilt = CalibrationProblem::new(
-        problem.robot().clone(),
-        new_layout,
-        problem.dataset().clone(),
-        problem.weights(),
-    )?;
-    Ok((rebuilt, unseen))
-}
-
-/// The note of [`fix_unidentifiable`] for the run record and stdout.
-pub fn unidentifiable_note(fixed: &[String]) -> String {
-    format!(
-        "fixed {} parameters the data cannot see (identifiability analysis of the Jacobian at the start, rank tolerance {DEFAULT_RANK_TOLERANCE:e}): {}",
-        fixed.len(),
-        fixed.join(", ")
-    )
-}
-
-/// The note for a run that leaves parameters the data cannot see free.
-pub fn unidentifiable_free_note(unseen: &[String]) -> String {
-    format!(
-        "the data cannot see {} of the free parameters (e.g. {}; identifiability analysis at the start): their share of \
-         the corrections is arbitrary, so this model fits these data but its modules may not carry over to another \
-         assembly (calibrate --from); --auto-fix holds them at nominal",
-        unseen.len(),
-        unseen.join(", ")
-    )
-}
-
-/// `robot` reassembled from the physical modules of `from` (thesis ch. 7): identified
-/// errors belong to the modules, so module i of `robot` takes the (calibrated) body
-/// vector and static orientation of module i of `from`, whatever the chain order of
-/// either (a path matrix re-orders the chain, not the listed modules). The base,
-/// limits, target and path matrix stay `robot`'s. Fails unless both have the same
-/// module count and the same joint type at every listed index.
-pub fn reassemble(robot: &Robot, from: &Robot) -> Result<Robot, String> {
-    if robot.modules.len() != from.modules.len() {
-        return Err(format!(
-            "'{}' has {} modules, '{}' has {}: modules are matched by listed index, so the counts must be equal",
-            from.name,
-            from.modules.len(),
-            robot.name,
-            robot.modules.len()
-        ));
-    }
-    let mut out = robot.clone();
-    for (i, (target, source)) in out.modules.iter_mut().zip(&from.modules).enumerate() {
-        if target.joint != source.joint {
-            return Err(format!(
-                "module {} is {} in '{}' but {} in '{}': modules are matched by listed index",
-                i + 1,
-                source.joint.as_str(),
-                from.name,
-                target.joint.as_str(),
-                robot.name
-            ));
-        }
-        target.body = source.body;
-        target.pry = source.pry;
-    }
-    out.calibration = None;
-    Ok(out)
 }
 
 /// Today's UTC date (ISO 8601), or the date of `SOURCE_DATE_EPOCH` when set, so that

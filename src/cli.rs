@@ -3,7 +3,7 @@
 
 use crate::commands;
 use crate::error::CliError;
-use clap::{Args, Parser, Subcommand};
+use clap::{Parser, Subcommand};
 
 /// mrrcal: kinematic calibration of modular reconfigurable robots, and a bench that
 /// compares optimizers on it.
@@ -30,27 +30,12 @@ pub enum Command {
     Compare(commands::compare::CompareArgs),
     /// List the solvers with their options and defaults.
     Solvers(commands::solvers::SolversArgs),
+    /// Print a robot (built-in, TOML or URDF chain) as robot TOML.
+    Show(commands::show::ShowArgs),
     /// Convert a URDF chain into the six-parameter model.
     ImportUrdf(commands::urdf::ImportUrdfArgs),
     /// Write a (calibrated) robot as URDF.
     ExportUrdf(commands::urdf::ExportUrdfArgs),
-}
-
-/// Options shared by commands that build a calibration problem.
-#[derive(Args, Debug, Clone)]
-pub struct ModelArgs {
-    /// Also identify six errors of the base (the measurement frame).
-    #[arg(long)]
-    pub base_errors: bool,
-    /// Parameters to hold fixed, comma-separated: names (m2.dz, base.yaw) or patterns (m3.*, *.dz).
-    #[arg(long, value_delimiter = ',')]
-    pub fix: Vec<String>,
-    /// Position weight w1 of the residual and fitness (Eq. 5.4), per metre.
-    #[arg(long, default_value_t = 1.0)]
-    pub w1: f64,
-    /// Orientation weight w2 of the residual and fitness (Eq. 5.4), per radian.
-    #[arg(long, default_value_t = 1.0)]
-    pub w2: f64,
 }
 
 /// Parse the arguments and run; returns the exit status.
@@ -81,6 +66,7 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
         Command::Analyze(args) => commands::analyze::run(&args),
         Command::Compare(args) => commands::compare::run(&args),
         Command::Solvers(args) => commands::solvers::run(&args),
+        Command::Show(args) => commands::show::run(&args),
         Command::ImportUrdf(args) => commands::urdf::import(&args),
         Command::ExportUrdf(args) => commands::urdf::export(&args),
     }

@@ -25,6 +25,7 @@ macro_rules! outln {
 }
 
 pub mod analysis;
+pub mod args;
 pub mod calibration_run;
 pub mod cli;
 pub mod commands;
@@ -33,3 +34,4 @@ pub mod error;
 pub mod inputs;
 pub mod output;
 pub mod report;
+pub mod setup;

@@ -378,9 +378,9 @@ fn bad_solver_specs_and_options_are_refused_before_any_work() {
 }
 
 mod library {
-    use mrrcal::cli::ModelArgs;
     use mrrcal::compare::study::{builtin_study, Source, Study};
     use mrrcal::compare::trial::{errors_between, instances, start_point};
+    use mrrcal::setup::{ModelSpec, Unseen};
     use mrrcal_problems::accuracy::accuracy;
     use mrrcal_problems::builtin;
     use mrrcal_solvers::problem::{Matrix, Vector};
@@ -392,11 +392,9 @@ mod library {
             description: b.description.into(),
             robot: b.robot,
             source: Source::Simulated(b.design),
-            model: ModelArgs {
-                base_errors: false,
-                fix: Vec::new(),
-                w1: 1.0,
-                w2: 1.0,
+            model: ModelSpec {
+                unseen: Unseen::Free,
+                ..ModelSpec::default()
             },
             trials,
             seed: 1,

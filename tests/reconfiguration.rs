@@ -198,9 +198,9 @@ fn reconfigured_mrr1_calibrates_with_lm_and_ga() {
 /// MRR-1 (its modules' true geometry), reassembled by the path matrix of Eq. 7.4,
 /// predicts the reconfigured robot to the noise level, where the nominal model is off
 /// by a centimetre. A calibration in the original order carries over only what the
-/// original assembly could see: with --auto-fix (the invisible combinations left at
+/// original assembly could see: by default (the invisible combinations left at
 /// nominal) the reassembled model starts well ahead of the nominal one, and
-/// re-identification finishes the job. Without --auto-fix the share of the invisible
+/// re-identification finishes the job. With --unseen free the share of the invisible
 /// combinations (MRR-1's three parallel axes: 6 of 18) is the solver's choice (for
 /// `lm`, none beyond the start: it steps in the identifiable subspace), and calibrate
 /// warns that such a model's modules may not carry over.
@@ -235,7 +235,6 @@ fn module_corrections_survive_reassembly() {
         "mrr1",
         "--data",
         &d("original/data.csv"),
-        "--auto-fix",
         "--out",
         &d("original.toml"),
     ]));
@@ -264,7 +263,7 @@ fn module_corrections_survive_reassembly() {
         (stdout, json(&record), std::fs::read_to_string(&out).unwrap())
     };
     let number = |v: &serde_json::Value| v.as_f64().unwrap();
-    // Without --auto-fix the solver chooses the share of the combinations the original
+    // With --unseen free the solver chooses the share of the combinations the original
     // assembly cannot see (MRR-1's parallel axes), and calibrate warns that such a
     // model's modules may not carry over.
     let warned = ok(mrrcal(&[
@@ -273,6 +272,8 @@ fn module_corrections_survive_reassembly() {
         "mrr1",
         "--data",
         &d("original/data.csv"),
+        "--unseen",
+        "free",
         "--out",
         &d("free.toml"),
     ]));
@@ -282,7 +283,7 @@ fn module_corrections_survive_reassembly() {
     );
     let (_, free, _) = reassembled(&d("free.toml"), "from-free");
     eprintln!(
-        "reassembled calibration without --auto-fix: {:.3e} m before re-identification",
+        "reassembled calibration with --unseen free: {:.3e} m before re-identification",
         number(&free["validation"]["before"]["rms_position"])
     );
     // The true modules.

@@ -153,6 +153,7 @@ fn record(
 fn calibration(record: RunRecord, after: (f64, f64)) -> CalibrationRun {
     let before = accuracy(1e-2, 1e-2);
     CalibrationRun {
+        setup: None,
         record,
         data: BeforeAfter {
             before,

@@ -158,10 +158,10 @@ fn the_base_pose_is_invisible_to_distances() {
     }
 }
 
-/// --auto-fix does the same for any kind: MRR-1 from position data has unidentifiable
-/// combinations (parallel axes); without the flag nothing is fixed.
+/// The unseen parameters are fixed by default for any kind: MRR-1 from position data
+/// has unidentifiable combinations (parallel axes); with --unseen free nothing is fixed.
 #[test]
-fn auto_fix_works_for_position_data_and_is_off_by_default() {
+fn unseen_parameters_are_fixed_by_default_for_position_data() {
     let dir = tempfile::tempdir().unwrap();
     let d = |name: &str| dir.path().join(name).to_str().unwrap().to_string();
     ok(mrrcal(&[
@@ -197,15 +197,18 @@ fn auto_fix_works_for_position_data_and_is_off_by_default() {
         let stdout = ok(mrrcal(&args));
         (stdout, json(Path::new(&record)))
     };
-    let (plain_stdout, plain) = run(&[], "plain");
-    // Without the flag: a warning, nothing fixed.
+    let (plain_stdout, plain) = run(&["--unseen", "free"], "plain");
+    // With --unseen free: a warning, nothing fixed.
     assert!(!plain_stdout.contains("note: fixed"), "{plain_stdout}");
     assert!(
         plain_stdout.contains("their share of the corrections is arbitrary"),
         "{plain_stdout}"
     );
     assert_eq!(plain["record"]["parameter_names"].as_array().unwrap().len(), 18);
-    let (stdout, fixed) = run(&["--auto-fix"], "fixed");
+    let (stdout, fixed) = run(&[], "fixed");
+    // --auto-fix, the flag of earlier versions, says the same as the default.
+    let (_, auto_fixed) = run(&["--auto-fix"], "auto-fixed");
+    assert_eq!(auto_fixed["record"]["parameters"], fixed["record"]["parameters"]);
     assert!(
         stdout.contains("note: fixed") && stdout.contains("parameters the data cannot see"),
         "{stdout}"

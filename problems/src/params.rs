@@ -72,22 +72,48 @@ impl ModelErrors {
     }
 }
 
-/// Which error parameters are free, and their order in the solver's vector.
+/// The index space of every error parameter of a robot: 0..6 the base
+/// ([`BASE_NAMES`]), then six per module in listed order ([`MODULE_SUFFIXES`]).
+/// Knows the modules' names, so that a parameter can be named `m4.ds` or by its
+/// module's name, `arm_3_joint.ds` (SPEC §2).
 #[derive(Debug, Clone, PartialEq, Eq)]
-pub struct ParameterLayout {
-    modules: usize,
-    /// Full-index (0..6 base, 6.. modules) of each free parameter.
-    free: Vec<usize>,
+pub struct ParameterSpace {
+    /// The modules' names (listed order), where they have one.
+    module_names: Vec<Option<String>>,
 }
 
-impl ParameterLayout {
+impl ParameterSpace {
+    /// The space of `modules` unnamed modules.
+    pub fn unnamed(modules: usize) -> Self {
+        ParameterSpace {
+            module_names: vec![None; modules],
+        }
+    }
+
+    /// The space of `robot`, with its modules' names.
+    pub fn of(robot: &Robot) -> Self {
+        ParameterSpace {
+            module_names: robot.modules.iter().map(|m| m.names.name.clone()).collect(),
+        }
+    }
+
+    /// Number of modules.
+    pub fn modules(&self) -> usize {
+        self.module_names.len()
+    }
+
     /// Full index of module `m` (0-based), component `k`.
-    fn module_index(m: usize, k: usize) -> usize {
+    pub fn module_index(m: usize, k: usize) -> usize {
         6 + 6 * m + k
     }
 
-    /// Name of full index `index`.
-    fn full_name(index: usize) -> String {
+    /// Every full index: the base's when `with_base`, then every module's.
+    pub fn all(&self, with_base: bool) -> Vec<usize> {
+        (if with_base { 0 } else { 6 }..6 + 6 * self.modules()).collect()
+    }
+
+    /// The canonical name of full index `index` (`base.yaw`, `m2.dy`).
+    pub fn name(&self, index: usize) -> String {
         if index < 6 {
             BASE_NAMES[index].to_string()
         } else {
@@ -95,32 +121,130 @@ impl ParameterLayout {
         }
     }
 
+    /// The name by module name where the module has one (`arm_3_joint.ds`), else the
+    /// canonical name.
+    pub fn alias(&self, index: usize) -> String {
+        match self.module_name(index) {
+            Some(module) => format!("{module}.{}", MODULE_SUFFIXES[(index - 6) % 6]),
+            None => self.name(index),
+        }
+    }
+
+    /// How outputs name full index `index`: `m4.ds (arm_3_joint.ds)` for a named
+    /// module, `m2.dy` otherwise.
+    pub fn label(&self, index: usize) -> String {
+        match self.module_name(index) {
+            Some(_) => format!("{} ({})", self.name(index), self.alias(index)),
+            None => self.name(index),
+        }
+    }
+
+    fn module_name(&self, index: usize) -> Option<&str> {
+        (index >= 6)
+            .then(|| self.module_names[(index - 6) / 6].as_deref())
+            .flatten()
+    }
+
+    /// The module (0-based) of a parameter-name group: `m4`, or a module's name.
+    fn module_of_group(&self, group: &str) -> Option<usize> {
+        if let Some(i) = self.module_names.iter().position(|n| n.as_deref() == Some(group)) {
+            return Some(i);
+        }
+        let i: usize = group.strip_prefix('m')?.parse().ok()?;
+        (1..=self.modules()).contains(&i).then(|| i - 1)
+    }
+
+    /// Whether full index `index` matches `pattern`: a name (`m2.dz`, `base.yaw`,
+    /// `arm_3_joint.ds`), a group pattern (`m3.*`, `arm_3_joint.*`, `base.*`) or a
+    /// suffix pattern (`*.dz`, which matches the base's `base.*` names never).
+    pub fn matches(&self, pattern: &str, index: usize) -> bool {
+        let Some((group, suffix)) = pattern.split_once('.') else {
+            return false;
+        };
+        let name = self.name(index);
+        let own_suffix = name.split_once('.').map_or("", |(_, s)| s);
+        let group_matches = match group {
+            "*" => true,
+            "base" => index < 6,
+            _ => index >= 6 && self.module_of_group(group) == Some((index - 6) / 6),
+        };
+        group_matches && (suffix == "*" || suffix == own_suffix)
+    }
+
+    /// The full indices among `candidates` that `pattern` matches; an error names the
+    /// pattern when it matches none of them.
+    pub fn matching(&self, pattern: &str, candidates: &[usize], option: &str) -> Result<Vec<usize>, String> {
+        let found: Vec<usize> = candidates
+            .iter()
+            .copied()
+            .filter(|&i| self.matches(pattern, i))
+            .collect();
+        if found.is_empty() {
+            let named = self.module_names.iter().flatten().next();
+            return Err(format!(
+                "{option} '{pattern}' matches no parameter (names are like m1.dx … m{}.ds{}{}; patterns m2.*, *.dz)",
+                self.modules(),
+                if candidates.first().is_some_and(|&i| i < 6) {
+                    ", base.x … base.yaw"
+                } else {
+                    ""
+                },
+                named.map(|n| format!(", or by module name: {n}.ds")).unwrap_or_default()
+            ));
+        }
+        Ok(found)
+    }
+}
+
+/// Which error parameters are free, and their order in the solver's vector.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ParameterLayout {
+    space: ParameterSpace,
+    /// Full-index (0..6 base, 6.. modules) of each free parameter, ascending.
+    free: Vec<usize>,
+}
+
+impl ParameterLayout {
     /// All module parameters free, base parameters free when `with_base`, minus the
-    /// parameters matching any of the `fixed` patterns (`m2.dz`, `m3.*`, `*.ds`,
+    /// parameters matching any of the `fixed` patterns (`m2.dz`, `m3.*`, `*.dz`,
     /// `base.*`). A pattern matching nothing is an error.
     pub fn new(modules: usize, with_base: bool, fixed: &[String]) -> Result<Self, String> {
-        let candidates: Vec<usize> = (if with_base { 0 } else { 6 }..6 + 6 * modules).collect();
-        let matches = |pattern: &str, index: usize| {
-            let name = Self::full_name(index);
-            match pattern.split_once('.') {
-                Some((group, "*")) => name.split_once('.').map(|(g, _)| g) == Some(group),
-                Some(("*", suffix)) => name.split_once('.').map(|(_, s)| s) == Some(suffix),
-                _ => name == pattern,
-            }
-        };
+        let space = ParameterSpace::unnamed(modules);
+        let candidates = space.all(with_base);
+        let mut fixed_indices = std::collections::BTreeSet::new();
         for pattern in fixed {
-            if !candidates.iter().any(|&i| matches(pattern, i)) {
-                return Err(format!(
-                    "--fix '{pattern}' matches no parameter (names are like m1.dx … m{modules}.ds{}; patterns m2.*, *.dz)",
-                    if with_base { ", base.x … base.yaw" } else { "" }
-                ));
-            }
+            fixed_indices.extend(space.matching(pattern, &candidates, "--fix")?);
         }
         let free = candidates
             .into_iter()
-            .filter(|&i| !fixed.iter().any(|p| matches(p, i)))
+            .filter(|i| !fixed_indices.contains(i))
             .collect();
-        Ok(ParameterLayout { modules, free })
+        Ok(ParameterLayout { space, free })
+    }
+
+    /// The parameters of full indices `free` of `space` (sorted and deduplicated).
+    pub fn from_indices(space: ParameterSpace, free: impl IntoIterator<Item = usize>) -> Self {
+        let free: std::collections::BTreeSet<usize> = free.into_iter().collect();
+        debug_assert!(free.iter().all(|&i| i < 6 + 6 * space.modules()));
+        ParameterLayout {
+            space,
+            free: free.into_iter().collect(),
+        }
+    }
+
+    /// The parameter space (names, aliases, labels).
+    pub fn space(&self) -> &ParameterSpace {
+        &self.space
+    }
+
+    /// The full index of every free parameter, in vector order.
+    pub fn free_indices(&self) -> &[usize] {
+        &self.free
+    }
+
+    /// The label of free parameter k for outputs ([`ParameterSpace::label`]).
+    pub fn label(&self, k: usize) -> String {
+        self.space.label(self.free[k])
     }
 
     /// Number of free parameters.
@@ -135,7 +259,7 @@ impl ParameterLayout {
 
     /// Number of modules.
     pub fn modules(&self) -> usize {
-        self.modules
+        self.space.modules()
     }
 
     /// Whether the base parameters are free (any of them).
@@ -158,7 +282,7 @@ impl ParameterLayout {
         self.free
             .iter()
             .map(|&i| ParameterInfo {
-                name: Self::full_name(i),
+                name: self.space.name(i),
                 group: if (i % 6) < 3 { "length" } else { "angle" }.to_string(),
             })
             .collect()
@@ -166,7 +290,7 @@ impl ParameterLayout {
 
     /// The full error set of a free-parameter vector (fixed parameters zero).
     pub fn errors(&self, x: &Vector) -> ModelErrors {
-        let mut e = ModelErrors::zero(self.modules);
+        let mut e = ModelErrors::zero(self.modules());
         for (k, &i) in self.free.iter().enumerate() {
             if i < 6 {
                 e.base[i] = x[k];
@@ -195,7 +319,7 @@ impl ParameterLayout {
     pub fn position_of(&self, module: Option<usize>, k: usize) -> Option<usize> {
         let full = match module {
             None => k,
-            Some(m) => Self::module_index(m, k),
+            Some(m) => ParameterSpace::module_index(m, k),
         };
         self.free.iter().position(|&i| i == full)
     }

@@ -4,20 +4,19 @@
 //! predicts ([`crate::analysis`]).
 
 use crate::analysis::identifiability_of;
-use crate::cli::ModelArgs;
-use crate::commands::calibrate::build_problem;
+use crate::args::{ModelArgs, RobotArgs};
 use crate::error::CliError;
-use crate::inputs::{load_dataset, load_robot};
 use crate::output::Outputs;
+use crate::setup::{prepare, Inputs, Unseen};
 use clap::Args;
 use std::path::PathBuf;
 
 /// Arguments of `analyze`.
 #[derive(Args, Debug)]
 pub struct AnalyzeArgs {
-    /// Robot: built-in name or TOML file.
-    #[arg(long)]
-    pub robot: String,
+    /// The robot.
+    #[command(flatten)]
+    pub robot: RobotArgs,
     /// Identification measurements (CSV, SPEC §3).
     #[arg(long)]
     pub data: String,
@@ -33,7 +32,8 @@ pub struct AnalyzeArgs {
     /// Also write the analysis as JSON here.
     #[arg(long)]
     pub json: Option<PathBuf>,
-    /// The calibration model.
+    /// The calibration model (here --unseen defaults to free: the analysis shows what
+    /// the data cannot see).
     #[command(flatten)]
     pub model: ModelArgs,
 }
@@ -47,15 +47,22 @@ pub fn run(args: &AnalyzeArgs) -> Result<(), CliError> {
             )));
         }
     }
-    let robot = load_robot(&args.robot)?;
-    let data = load_dataset(&args.data, &robot)?;
-    let validation = args
-        .validation
-        .as_deref()
-        .map(|v| load_dataset(v, &robot))
-        .transpose()?;
-    let problem = build_problem(robot, data, &args.model)?;
-    let report = identifiability_of(&problem, args.noise_pos, args.noise_rot, validation.as_ref());
+    let inputs = Inputs {
+        robot: args.robot.source()?,
+        from: None,
+        data: args.data.clone(),
+        validation: args.validation.clone(),
+    };
+    let prepared = prepare(&inputs, &args.model.spec(Unseen::Free)?)?;
+    for note in &prepared.setup.notes {
+        crate::outln!("note: {note}");
+    }
+    let report = identifiability_of(
+        &prepared.problem,
+        args.noise_pos,
+        args.noise_rot,
+        prepared.validation.as_ref(),
+    );
     crate::out!("{}", report.to_text());
     if let Some(json) = &args.json {
         let text = serde_json::to_string_pretty(&report).map_err(|e| CliError::Output(e.to_string()))?;

@@ -8,8 +8,8 @@
 //! columns and the machine are reported and the rest is still identical.
 
 use crate::analysis::identifiability_of;
+use crate::args::{ModelArgs, RobotArgs};
 use crate::calibration_run::{today, VERSION};
-use crate::cli::ModelArgs;
 use crate::commands::{count_in, non_negative, parse_numbers, MAX_POSES, MAX_THREADS, MAX_TRIALS};
 use crate::compare::metrics::{Outcome, SuccessRule};
 use crate::compare::solvers::resolve;
@@ -19,9 +19,9 @@ use crate::compare::study::{
 };
 use crate::compare::{run_study, trial, Comparison};
 use crate::error::CliError;
-use crate::inputs::{load_data_and_validation, load_robot};
 use crate::output::Outputs;
 use crate::report::{Report, RunCard};
+use crate::setup::{prepare, Inputs, Knowledge, RobotSource, Unseen};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use mrrcal_problems::measurement::MeasurementKind;
@@ -34,13 +34,13 @@ use std::time::Instant;
 #[derive(Args, Debug)]
 pub struct CompareArgs {
     /// Built-in study: mrr1, mrr1-position, mrr1-hard, mrr1-reconfigured, arm6.
-    #[arg(long, conflicts_with_all = ["robot", "data", "validation", "truth"])]
+    #[arg(long, conflicts_with_all = ["robot", "urdf", "data", "validation", "truth"])]
     pub problem: Option<String>,
-    /// Robot (built-in name or TOML) of a user instance, with --data.
-    #[arg(long, requires = "data")]
-    pub robot: Option<String>,
-    /// Identification measurements (CSV) of a user instance.
-    #[arg(long, requires = "robot")]
+    /// The robot of a user instance (with --data).
+    #[command(flatten)]
+    pub robot: RobotArgs,
+    /// Identification measurements (CSV) of a user instance (with --robot or --urdf).
+    #[arg(long)]
     pub data: Option<String>,
     /// Validation measurements of a user instance (default: the identification data stand in).
     #[arg(long, requires = "data")]
@@ -155,7 +155,10 @@ pub fn resolve_study(args: &CompareArgs) -> Result<Study, CliError> {
             design.noise.position = noise_pos.unwrap_or(design.noise.position);
             design.noise.rotation = noise_rot.unwrap_or(design.noise.rotation);
             design.error_sigma = error_sigma.unwrap_or(design.error_sigma);
-            design.base_errors = args.model.base_errors;
+            // Built-in studies leave the unseen parameters free (lm steps in the visible
+            // directions) unless --unseen says otherwise.
+            let model = args.model.spec(Unseen::Free)?;
+            design.base_errors = model.frame == Knowledge::Unknown;
             let start_perturbation = levels.unwrap_or(builtin.start_perturbation);
             let widest = start_perturbation
                 .iter()
@@ -171,7 +174,7 @@ pub fn resolve_study(args: &CompareArgs) -> Result<Study, CliError> {
                 description: builtin.description.to_string(),
                 robot: builtin.robot,
                 source: Source::Simulated(design),
-                model: args.model.clone(),
+                model,
                 trials: args.trials.unwrap_or(20),
                 seed: args.seed,
                 start_perturbation,
@@ -192,24 +195,33 @@ pub fn resolve_study(args: &CompareArgs) -> Result<Study, CliError> {
             }
             let default_list: Vec<String> = DEFAULT_SOLVERS.iter().map(|s| s.to_string()).collect();
             let solvers = resolve(&solver_list(&default_list), &args.options, &[])?;
-            let robot_arg = args.robot.as_deref().unwrap_or_default();
-            let robot = load_robot(robot_arg)?;
-            let (data_set, validation) = load_data_and_validation(data, args.validation.as_deref(), &robot)?;
-            let truth = args.truth.as_deref().map(load_robot).transpose()?;
+            let source = args.robot.source()?;
+            let model = args.model.spec(Unseen::Fix)?;
+            let inputs = Inputs {
+                robot: source.clone(),
+                from: None,
+                data: data.clone(),
+                validation: args.validation.clone(),
+            };
+            let prepared = prepare(&inputs, &model)?;
+            let truth = args
+                .truth
+                .as_deref()
+                .map(|t| RobotSource::Named(t.to_string()).load())
+                .transpose()?;
             Ok(Study {
                 name: "files".into(),
-                description: format!("user data `{data}` on robot `{robot_arg}`"),
-                robot,
+                description: format!("user data `{data}` on robot `{}`", source.describe()),
+                robot: prepared.nominal.clone(),
                 source: Source::Files(Box::new(FileInstance {
-                    data: data_set,
-                    validation,
+                    prepared,
                     truth,
                     noise: Noise {
                         position: noise_pos.unwrap_or(0.0),
                         rotation: noise_rot.unwrap_or(0.0),
                     },
                 })),
-                model: args.model.clone(),
+                model,
                 trials: args.trials.unwrap_or(1),
                 seed: args.seed,
                 start_perturbation: levels.unwrap_or_else(|| vec![0.0]),
@@ -241,7 +253,10 @@ fn reproduce_command(args: &CompareArgs) -> String {
     let m = &args.model;
     let mut flags: Vec<(&str, Option<String>)> = vec![
         ("problem", args.problem.clone()),
-        ("robot", args.robot.clone()),
+        ("robot", args.robot.robot.clone()),
+        ("urdf", args.robot.urdf.clone()),
+        ("base", args.robot.base.clone()),
+        ("tip", args.robot.tip.clone()),
         ("data", args.data.clone()),
         ("validation", args.validation.clone()),
         ("truth", args.truth.clone()),
@@ -259,8 +274,17 @@ fn reproduce_command(args: &CompareArgs) -> String {
         ("error-sigma", args.error_sigma.map(|v| v.to_string())),
         ("base-errors", m.base_errors.then(String::new)),
         ("fix", (!m.fix.is_empty()).then(|| m.fix.join(","))),
-        ("w1", (m.w1 != 1.0).then(|| m.w1.to_string())),
-        ("w2", (m.w2 != 1.0).then(|| m.w2.to_string())),
+        ("w1", m.w1.filter(|w| *w != 1.0).map(|w| w.to_string())),
+        ("w2", m.w2.filter(|w| *w != 1.0).map(|w| w.to_string())),
+        ("model", m.model.clone()),
+        ("frame", m.frame.clone()),
+        ("tool", m.tool.clone()),
+        ("free", (!m.free.is_empty()).then(|| m.free.join(","))),
+        ("sigma-pos", m.sigma_pos.clone()),
+        ("sigma-rot", m.sigma_rot.clone()),
+        ("unseen", m.unseen.clone()),
+        ("auto-fix", m.auto_fix.then(String::new)),
+        ("three-point", m.three_point.clone()),
         ("history", args.history.then(String::new)),
         ("out", Some(args.out.display().to_string())),
     ]);
@@ -294,7 +318,7 @@ pub fn run_card(
             study.robot.modules.len(),
             joints.join(", "),
             problem.num_params(),
-            if study.model.base_errors {
+            if study.model.frame == Knowledge::Unknown {
                 " (base included)"
             } else {
                 ""
@@ -308,7 +332,7 @@ pub fn run_card(
         "weights",
         format!(
             "w₁ = {} per m, w₂ = {} per rad (Eq. 5.4)",
-            study.model.w1, study.model.w2
+            study.model.weights.position, study.model.weights.orientation
         ),
     );
     match &study.source {
@@ -343,14 +367,14 @@ pub fn run_card(
                 "data",
                 format!(
                     "`{}`: {} {} measurements",
-                    f.data.name,
-                    f.data.measurements.len(),
-                    f.data.kind.as_str()
+                    f.prepared.measured.name,
+                    f.prepared.measured.measurements.len(),
+                    f.prepared.measured.kind.as_str()
                 ),
             );
             put(
                 "validation",
-                match &f.validation {
+                match &f.prepared.validation {
                     Some(v) => format!("`{}`: {} measurements", v.name, v.measurements.len()),
                     None => "none given: the identification data stand in (accuracy is not held-out)".into(),
                 },

@@ -1,8 +1,8 @@
 //! `mrrcal fk --robot R --q 30,60,0.2`: tip pose as JSON.
 
 use super::parse_numbers;
+use crate::args::RobotArgs;
 use crate::error::CliError;
-use crate::inputs::load_robot;
 use clap::Args;
 use mrrcal_problems::joint::VariableKind;
 use mrrcal_problems::kinematics::Chain;
@@ -10,9 +10,9 @@ use mrrcal_problems::kinematics::Chain;
 /// Arguments of `fk`.
 #[derive(Args, Debug)]
 pub struct FkArgs {
-    /// Robot: built-in name (mrr1, mrr1-reconfigured, arm6) or TOML file.
-    #[arg(long)]
-    pub robot: String,
+    /// The robot.
+    #[command(flatten)]
+    pub robot: RobotArgs,
     /// Joint values q1..qK, comma-separated (degrees for angles, metres for slides).
     #[arg(long, allow_hyphen_values = true)]
     pub q: String,
@@ -20,7 +20,7 @@ pub struct FkArgs {
 
 /// Print `{"position":[..],"rotation":[[..],[..],[..]]}`.
 pub fn run(args: &FkArgs) -> Result<(), CliError> {
-    let robot = load_robot(&args.robot)?;
+    let robot = args.robot.source()?.load()?;
     let q = parse_numbers(&args.q, "--q")?;
     let kinds = robot.variable_kinds();
     if q.len() != kinds.len() {

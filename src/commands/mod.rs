@@ -4,6 +4,7 @@ pub mod analyze;
 pub mod calibrate;
 pub mod compare;
 pub mod fk;
+pub mod show;
 pub mod simulate;
 pub mod solvers;
 pub mod urdf;

@@ -1,9 +1,9 @@
 //! `mrrcal simulate`: a seeded calibration dataset (thesis §6 set-up).
 
+use crate::args::RobotArgs;
 use crate::calibration_run::{today, VERSION};
 use crate::commands::{count_in, non_negative, MAX_POSES};
 use crate::error::CliError;
-use crate::inputs::load_robot;
 use crate::output::{ensure_dir, Outputs};
 use clap::Args;
 use mrrcal_problems::builtin;
@@ -16,9 +16,9 @@ use std::path::PathBuf;
 /// Arguments of `simulate`.
 #[derive(Args, Debug)]
 pub struct SimulateArgs {
-    /// Nominal robot: built-in name or TOML file.
-    #[arg(long)]
-    pub robot: String,
+    /// The robot.
+    #[command(flatten)]
+    pub robot: RobotArgs,
     /// Measurement kind: position | pose | three-point | distance.
     #[arg(long, default_value = "pose")]
     pub kind: String,
@@ -53,7 +53,7 @@ pub struct SimulateArgs {
 
 /// Write DIR/data.csv, DIR/validation.csv and DIR/truth.toml.
 pub fn run(args: &SimulateArgs) -> Result<(), CliError> {
-    let robot = load_robot(&args.robot)?;
+    let robot = args.robot.source()?.load()?;
     let kind = MeasurementKind::parse(&args.kind).ok_or_else(|| {
         CliError::Usage(format!(
             "--kind: '{}' is not one of position, pose, three-point, distance",
@@ -113,8 +113,8 @@ pub fn run(args: &SimulateArgs) -> Result<(), CliError> {
         .collect(),
         date: today(),
         dataset: format!(
-            "simulate --robot {} --kind {} --poses {} --seed {}{}",
-            args.robot,
+            "simulate {} --kind {} --poses {} --seed {}{}",
+            args.robot.source()?.flags(),
             kind.as_str(),
             spec.poses,
             spec.seed,

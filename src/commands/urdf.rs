@@ -3,8 +3,9 @@
 //! `mrrcal_problems::urdf`.
 
 use crate::error::CliError;
-use crate::inputs::{load_robot, read_text};
+use crate::inputs::read_text;
 use crate::output::Outputs;
+use crate::setup::RobotSource;
 use clap::Args;
 use mrrcal_problems::io::robot_toml;
 use mrrcal_problems::urdf;
@@ -56,7 +57,7 @@ pub fn import(args: &ImportUrdfArgs) -> Result<(), CliError> {
 
 /// Write a robot as URDF.
 pub fn export(args: &ExportUrdfArgs) -> Result<(), CliError> {
-    let robot = load_robot(&args.robot)?;
+    let robot = RobotSource::Named(args.robot.clone()).load()?;
     let mut outputs = Outputs::new();
     outputs.add(&args.out, urdf::export(&robot));
     outputs.commit()?;

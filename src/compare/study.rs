@@ -49,10 +49,10 @@
 //! starts level ℓ at x0 = ℓ·z (the same direction at every level); the back ends get
 //! `derive_seed(trial seed, 2)`. All solvers see the same instance, start and seed.
 
-use crate::cli::ModelArgs;
 use crate::compare::solvers::{DefaultOption, SolverSpec};
+use crate::setup::{ModelSpec, Prepared};
 use mrrcal_problems::builtin;
-use mrrcal_problems::measurement::{Dataset, MeasurementKind};
+use mrrcal_problems::measurement::MeasurementKind;
 use mrrcal_problems::robot::Robot;
 use mrrcal_problems::simulate::Noise;
 use mrrcal_solvers::bounds::BoundOptions;
@@ -86,10 +86,8 @@ pub struct SimulationDesign {
 /// A user's single instance.
 #[derive(Debug, Clone)]
 pub struct FileInstance {
-    /// Identification data.
-    pub data: Dataset,
-    /// Validation data, if given.
-    pub validation: Option<Dataset>,
+    /// The problem made from the files, as `calibrate` makes it ([`crate::setup::prepare`]).
+    pub prepared: Prepared,
     /// The true robot, if given.
     pub truth: Option<Robot>,
     /// Measurement noise assumed for the identifiability analysis.
@@ -116,8 +114,8 @@ pub struct Study {
     pub robot: Robot,
     /// Where the instances come from.
     pub source: Source,
-    /// The calibration model options.
-    pub model: ModelArgs,
+    /// The calibration model.
+    pub model: ModelSpec,
     /// Trials.
     pub trials: usize,
     /// Master seed.

@@ -2,11 +2,11 @@
 //! errors, identification and validation poses), every solver from the same start
 //! with the same seed, and the measures of each run.
 
-use crate::calibration_run::calibrate;
-use crate::commands::calibrate::build_problem;
+use crate::calibration_run::calibrate_measured;
 use crate::compare::metrics::{ParameterError, Reference, ReferenceSource, RunResult, SuccessRule};
 use crate::compare::study::{derive_seed, Source, Study};
 use crate::error::CliError;
+use crate::setup::prepare_problem;
 use mrrcal_problems::accuracy::{accuracy, Accuracy};
 use mrrcal_problems::calibration::CalibrationProblem;
 use mrrcal_problems::measurement::{Dataset, MeasurementKind};
@@ -49,6 +49,8 @@ pub struct Instance {
     pub seed: u64,
     /// The calibration problem (nominal robot, identification data).
     pub problem: CalibrationProblem,
+    /// The identification data as measured (the problem's may be converted).
+    pub measured: Dataset,
     /// Validation data (the identification data when a user gave none).
     pub validation: Dataset,
     /// The truth, when known.
@@ -185,24 +187,29 @@ fn instance(study: &Study, trial: usize) -> Result<Instance, CliError> {
                 seed,
             };
             let sim = simulate(&study.robot, None, &spec).map_err(CliError::Usage)?;
-            let problem = build_problem(study.robot.clone(), sim.data, &study.model)?;
+            let (problem, _) = prepare_problem(study.robot.clone(), &sim.data, &study.model)?;
             let x = problem.layout().vector(&sim.errors);
             let truth = Truth::new(&problem, &sim.truth, x, &sim.validation)?;
             Ok(Instance {
                 trial,
                 seed,
                 problem,
+                measured: sim.data,
                 validation: sim.validation,
                 truth: Some(truth),
             })
         }
         Source::Files(files) => {
-            let problem = build_problem(study.robot.clone(), files.data.clone(), &study.model)?;
-            let validation = files.validation.clone().unwrap_or_else(|| files.data.clone());
+            let prepared = &files.prepared;
+            let problem = prepared.problem.clone();
+            let validation = prepared
+                .validation
+                .clone()
+                .unwrap_or_else(|| prepared.measured.clone());
             let truth = match &files.truth {
                 None => None,
                 Some(robot) => {
-                    let errors = errors_between(&study.robot, robot)
+                    let errors = errors_between(problem.robot(), robot)
                         .map_err(|e| CliError::Usage(format!("--truth: {e}")))?;
                     let x = problem.layout().vector(&errors);
                     Some(Truth::new(&problem, robot, x, &validation)?)
@@ -212,6 +219,7 @@ fn instance(study: &Study, trial: usize) -> Result<Instance, CliError> {
                 trial,
                 seed,
                 problem,
+                measured: prepared.measured.clone(),
                 validation,
                 truth,
             })
@@ -248,12 +256,13 @@ pub fn run_one(study: &Study, instance: &Instance, level: usize, solver: usize) 
         study.start_perturbation[level],
     );
     let seed = solver_seed(instance.seed);
-    let result = calibrate(
+    let result = calibrate_measured(
         &instance.problem,
         &spec.solver,
         &spec.options,
         &x0,
         seed,
+        &instance.measured,
         Some(&instance.validation),
     );
     let (run, error) = match result {

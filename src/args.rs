@@ -1,0 +1,259 @@
+//! Command-line options shared by several commands. They only convert into the
+//! setup layer's clap-free types ([`crate::setup`]); docs/cli.md lists them.
+
+use crate::error::CliError;
+use crate::setup::{Knowledge, ModelPreset, ModelSpec, RobotSource, Unseen, WeightSpec};
+use clap::Args;
+use mrrcal_problems::three_point::ThreePointMethod;
+
+/// Where the robot comes from: `--robot R` or `--urdf FILE [--base LINK] [--tip LINK]`.
+#[derive(Args, Debug, Clone, Default)]
+pub struct RobotArgs {
+    /// Robot: a built-in name (mrr1, mrr1-reconfigured, arm6) or a robot TOML file.
+    #[arg(long, conflicts_with = "urdf")]
+    pub robot: Option<String>,
+    /// Robot: the chain of a URDF file, imported in memory (see --base, --tip).
+    #[arg(long, value_name = "FILE")]
+    pub urdf: Option<String>,
+    /// With --urdf: the chain's first link (default: the URDF's root link).
+    #[arg(long, value_name = "LINK", requires = "urdf")]
+    pub base: Option<String>,
+    /// With --urdf: the chain's last link (default: the only leaf reached through movable joints).
+    #[arg(long, value_name = "LINK", requires = "urdf")]
+    pub tip: Option<String>,
+}
+
+impl RobotArgs {
+    /// The robot source, when one was given.
+    pub fn given(&self) -> Option<RobotSource> {
+        match (&self.robot, &self.urdf) {
+            (Some(name), _) => Some(RobotSource::Named(name.clone())),
+            (None, Some(file)) => Some(RobotSource::Urdf {
+                file: file.clone(),
+                base: self.base.clone(),
+                tip: self.tip.clone(),
+            }),
+            (None, None) => None,
+        }
+    }
+
+    /// The robot source; an error when neither `--robot` nor `--urdf` was given.
+    pub fn source(&self) -> Result<RobotSource, CliError> {
+        self.given()
+            .ok_or_else(|| CliError::Usage("give the robot: --robot NAME|FILE.toml or --urdf FILE".into()))
+    }
+}
+
+/// The calibration model, shared by `calibrate`, `analyze`, `compare` and `evaluate`.
+#[derive(Args, Debug, Clone, Default)]
+pub struct ModelArgs {
+    /// The model: registration (frame and tool only), joint-offsets (plus one zero
+    /// offset per joint) or full (every parameter; the default).
+    #[arg(long, value_name = "PRESET")]
+    pub model: Option<String>,
+    /// The measurement frame: known (as in the robot file) or unknown (identify its six
+    /// parameters base.*).
+    #[arg(long, value_name = "known|unknown")]
+    pub frame: Option<String>,
+    /// Same as --frame unknown (kept from earlier versions).
+    #[arg(long)]
+    pub base_errors: bool,
+    /// The tool (the robot's last module when it is fixed): known or unknown (identify
+    /// tool.*). Default: unknown when the robot ends with a fixed module.
+    #[arg(long, value_name = "known|unknown")]
+    pub tool: Option<String>,
+    /// Parameters to hold fixed, comma-separated: names (m2.dz, base.yaw, arm_3_joint.ds)
+    /// or patterns (m3.*, *.dz).
+    #[arg(long, value_delimiter = ',')]
+    pub fix: Vec<String>,
+    /// Parameters to free beyond the model's, comma-separated (same forms as --fix).
+    #[arg(long, value_delimiter = ',')]
+    pub free: Vec<String>,
+    /// Position weight w1 of the residual and fitness (Eq. 5.4), per metre.
+    #[arg(long, conflicts_with = "sigma_pos")]
+    pub w1: Option<f64>,
+    /// Orientation weight w2 of the residual and fitness (Eq. 5.4), per radian.
+    #[arg(long, conflicts_with = "sigma_rot")]
+    pub w2: Option<f64>,
+    /// σ of a measured coordinate, e.g. 0.2mm or 2e-4 (metres): w1 = 1/σ.
+    #[arg(long, value_name = "LENGTH")]
+    pub sigma_pos: Option<String>,
+    /// σ of a measured rotation per axis, e.g. 0.1deg or 1e-3 (radians): w2 = 1/σ.
+    #[arg(long, value_name = "ANGLE")]
+    pub sigma_rot: Option<String>,
+    /// The parameters the data cannot see: fix (hold them at nominal; the default for
+    /// calibrate, analyze and user files) or free (lm steps in the visible directions).
+    #[arg(long, value_name = "fix|free")]
+    pub unseen: Option<String>,
+    /// Same as --unseen fix (kept from earlier versions).
+    #[arg(long)]
+    pub auto_fix: bool,
+    /// How three-point data is used: points (residual on the nine measured
+    /// coordinates; default), kabsch (each measurement to a pose, least-squares
+    /// rotation) or line-vectors (to a pose, the thesis's R_m = D_f D_o⁻¹, Eq. 3.53).
+    #[arg(long, value_name = "METHOD")]
+    pub three_point: Option<String>,
+}
+
+fn choice<T>(
+    value: Option<&str>,
+    option: &str,
+    parse: impl Fn(&str) -> Option<T>,
+    names: &[&str],
+) -> Result<Option<T>, CliError> {
+    value
+        .map(|v| {
+            parse(v)
+                .ok_or_else(|| CliError::Usage(format!("{option}: '{v}' is not one of {}", names.join(", "))))
+        })
+        .transpose()
+}
+
+/// A length with an optional unit (`0.2mm`, `2e-4m`, `2e-4`: metres), in metres.
+pub fn parse_length(text: &str, option: &str) -> Result<f64, CliError> {
+    parse_quantity(
+        text,
+        option,
+        &[("mm", 1e-3), ("m", 1.0)],
+        "a length such as 0.2mm or 2e-4 (m)",
+    )
+}
+
+/// An angle with an optional unit (`0.1deg`, `1e-3rad`, `1e-3`: radians), in radians.
+pub fn parse_angle(text: &str, option: &str) -> Result<f64, CliError> {
+    parse_quantity(
+        text,
+        option,
+        &[
+            ("deg", std::f64::consts::PI / 180.0),
+            ("mrad", 1e-3),
+            ("rad", 1.0),
+        ],
+        "an angle such as 0.1deg or 1e-3 (rad)",
+    )
+}
+
+fn parse_quantity(text: &str, option: &str, units: &[(&str, f64)], what: &str) -> Result<f64, CliError> {
+    let t = text.trim();
+    let (number, scale) = units
+        .iter()
+        .find_map(|(unit, scale)| t.strip_suffix(unit).map(|n| (n, *scale)))
+        .unwrap_or((t, 1.0));
+    match number.trim().parse::<f64>() {
+        Ok(v) if v.is_finite() && v > 0.0 => Ok(v * scale),
+        _ => Err(CliError::Usage(format!("{option}: '{text}' is not {what} > 0"))),
+    }
+}
+
+impl ModelArgs {
+    /// The model spec; `unseen_default` is the command's default for `--unseen`.
+    pub fn spec(&self, unseen_default: Unseen) -> Result<ModelSpec, CliError> {
+        let preset = choice(
+            self.model.as_deref(),
+            "--model",
+            ModelPreset::parse,
+            &ModelPreset::NAMES,
+        )?
+        .unwrap_or(ModelPreset::Full);
+        let frame = choice(
+            self.frame.as_deref(),
+            "--frame",
+            Knowledge::parse,
+            &["known", "unknown"],
+        )?;
+        if self.base_errors && frame == Some(Knowledge::Known) {
+            return Err(CliError::Usage("--base-errors contradicts --frame known".into()));
+        }
+        let frame = frame.unwrap_or(if self.base_errors {
+            Knowledge::Unknown
+        } else {
+            Knowledge::Known
+        });
+        let tool = choice(
+            self.tool.as_deref(),
+            "--tool",
+            Knowledge::parse,
+            &["known", "unknown"],
+        )?;
+        let unseen = choice(
+            self.unseen.as_deref(),
+            "--unseen",
+            |v| match v {
+                "fix" => Some(Unseen::Fix),
+                "free" => Some(Unseen::Free),
+                _ => None,
+            },
+            &["fix", "free"],
+        )?;
+        if self.auto_fix && unseen == Some(Unseen::Free) {
+            return Err(CliError::Usage("--auto-fix contradicts --unseen free".into()));
+        }
+        let unseen = unseen.unwrap_or(if self.auto_fix {
+            Unseen::Fix
+        } else {
+            unseen_default
+        });
+        let three_point = choice(
+            self.three_point.as_deref(),
+            "--three-point",
+            ThreePointMethod::parse,
+            &ThreePointMethod::NAMES,
+        )?
+        .unwrap_or(ThreePointMethod::DEFAULT);
+        let sigma_position = self
+            .sigma_pos
+            .as_deref()
+            .map(|s| parse_length(s, "--sigma-pos"))
+            .transpose()?;
+        let sigma_rotation = self
+            .sigma_rot
+            .as_deref()
+            .map(|s| parse_angle(s, "--sigma-rot"))
+            .transpose()?;
+        let weights = WeightSpec {
+            position: sigma_position.map_or(self.w1.unwrap_or(1.0), |s| 1.0 / s),
+            orientation: sigma_rotation.map_or(self.w2.unwrap_or(1.0), |s| 1.0 / s),
+            sigma_position,
+            sigma_rotation,
+        };
+        let mut given = std::collections::BTreeSet::new();
+        for (setting, present) in [
+            ("model", self.model.is_some()),
+            ("frame", self.frame.is_some() || self.base_errors),
+            ("tool", self.tool.is_some()),
+            ("unseen", self.unseen.is_some() || self.auto_fix),
+        ] {
+            if present {
+                given.insert(setting);
+            }
+        }
+        Ok(ModelSpec {
+            given,
+            preset,
+            frame,
+            tool,
+            fix: self.fix.clone(),
+            free: self.free.clone(),
+            weights,
+            unseen,
+            three_point,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn quantities_with_units() {
+        assert!((parse_length("0.2mm", "x").unwrap() - 2e-4).abs() < 1e-18);
+        assert_eq!(parse_length("2e-4", "x").unwrap(), 2e-4);
+        assert_eq!(parse_length("3m", "x").unwrap(), 3.0);
+        assert!((parse_angle("0.1deg", "x").unwrap() - 0.1f64.to_radians()).abs() < 1e-18);
+        assert_eq!(parse_angle("2mrad", "x").unwrap(), 2e-3);
+        for bad in ["", "mm", "-1mm", "0", "nan", "1e400", "2 furlongs"] {
+            assert!(parse_length(bad, "--sigma-pos").is_err(), "{bad}");
+        }
+    }
+}

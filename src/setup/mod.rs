@@ -1,0 +1,353 @@
+//! The setup layer: the one place where a robot, measurements and model options
+//! become a calibration problem, for every command (`calibrate`, `analyze`,
+//! `compare`, `evaluate`, `simulate`).
+//!
+//! - [`RobotSource`]: a built-in robot, a robot TOML or a URDF chain.
+//! - [`ModelSpec`]: the model (preset, measurement frame, tool, fixed and freed
+//!   parameters, weights, unseen parameters, three-point method), clap-free; the
+//!   command line's structs (`crate::args`) only convert into it.
+//! - [`prepare_problem`]: robot + dataset + spec → problem and [`SetupRecord`]
+//!   (what was decided, and why). Simulated studies call it per trial.
+//! - [`prepare`]: the same from files ([`Inputs`]), with the validation data.
+//!
+//! The run record stays the back end's own testimony; the setup record lives beside
+//! it (`CalibrationRun::setup`), and both are in the JSON.
+
+pub mod model;
+pub mod reassemble;
+pub mod robot_source;
+pub mod unseen;
+
+pub use model::{free_parameters, Knowledge, ModelPreset, ModelSpec, Unseen, WeightSpec};
+pub use robot_source::RobotSource;
+
+use crate::error::CliError;
+use crate::inputs::load_dataset;
+use mrrcal_problems::accuracy::accuracy;
+use mrrcal_problems::calibration::{CalibrationProblem, Weights};
+use mrrcal_problems::measurement::{Dataset, MeasurementKind};
+use mrrcal_problems::robot::Robot;
+use mrrcal_problems::three_point::{to_pose_dataset, RotationFit, ThreePointMethod};
+use reassemble::reassemble;
+use serde::Serialize;
+use std::collections::BTreeMap;
+
+/// One decision of the setup: a setting, the value used, and why.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Decision {
+    /// The setting (`frame`, `tool`, `unseen`, …).
+    pub setting: String,
+    /// The value used.
+    pub value: String,
+    /// Why: given on the command line, a default, or found from the data.
+    pub reason: String,
+}
+
+/// What the setup did: the record of a problem's making, beside the solver's run
+/// record in every output.
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct SetupRecord {
+    /// The robot source.
+    pub robot: String,
+    /// The identification data (file name).
+    pub data: String,
+    /// The validation data, when given.
+    pub validation: Option<String>,
+    /// The settings used, with their reasons.
+    pub decisions: Vec<Decision>,
+    /// The free parameters, as outputs name them (`m4.ds (arm_3_joint.ds)`).
+    pub free_parameters: Vec<String>,
+    /// Parameters held fixed because the data cannot see them.
+    pub fixed_unseen: Vec<String>,
+    /// Notes for the user (also printed).
+    pub notes: Vec<String>,
+    /// Numbers the setup measured (e.g. the loss of orthogonality of a three-point conversion).
+    pub diagnostics: BTreeMap<String, f64>,
+}
+
+impl SetupRecord {
+    fn decide(&mut self, setting: &str, value: impl Into<String>, reason: impl Into<String>) {
+        self.decisions.push(Decision {
+            setting: setting.into(),
+            value: value.into(),
+            reason: reason.into(),
+        });
+    }
+}
+
+/// A problem ready for any back end, with the data as measured.
+#[derive(Debug, Clone)]
+pub struct Prepared {
+    /// The robot as given (before `--from` reassembly).
+    pub nominal: Robot,
+    /// The problem (its robot is the model the calibration starts from).
+    pub problem: CalibrationProblem,
+    /// The identification data as measured (the problem's may be converted, e.g.
+    /// three-point centres to poses).
+    pub measured: Dataset,
+    /// Validation data, when given.
+    pub validation: Option<Dataset>,
+    /// What the setup did.
+    pub setup: SetupRecord,
+}
+
+/// The files and robot a problem is made from.
+#[derive(Debug, Clone)]
+pub struct Inputs {
+    /// The robot.
+    pub robot: RobotSource,
+    /// Start from the module corrections of this calibrated robot (modules matched by
+    /// listed index, e.g. after reassembly with a new path matrix; thesis ch. 7).
+    pub from: Option<RobotSource>,
+    /// Identification measurements (CSV).
+    pub data: String,
+    /// Validation measurements (CSV), when given.
+    pub validation: Option<String>,
+}
+
+/// Load the inputs and make the problem of `spec` ([`prepare_problem`]).
+pub fn prepare(inputs: &Inputs, spec: &ModelSpec) -> Result<Prepared, CliError> {
+    let nominal = inputs.robot.load()?;
+    let robot = match &inputs.from {
+        None => nominal.clone(),
+        Some(from) => reassemble(&nominal, &from.load()?)
+            .map_err(|m| CliError::Usage(format!("--from {}: {m}", from.describe())))?,
+    };
+    let data = load_dataset(&inputs.data, &robot)?;
+    let validation = inputs
+        .validation
+        .as_deref()
+        .map(|v| load_dataset(v, &robot))
+        .transpose()?;
+    if let Some(v) = &validation {
+        if v.kind != data.kind {
+            return Err(CliError::Usage(format!(
+                "--validation {} holds {} measurements, --data holds {}",
+                v.name,
+                v.kind.as_str(),
+                data.kind.as_str()
+            )));
+        }
+    }
+    let (problem, mut setup) = prepare_problem(robot, &data, spec)?;
+    setup.robot = inputs.robot.describe();
+    setup.validation = validation.as_ref().map(|v| v.name.clone());
+    if let Some(from) = &inputs.from {
+        setup.notes.push(from_note(
+            &from.describe(),
+            &inputs.robot.describe(),
+            &nominal,
+            &problem,
+            &data,
+            validation.as_ref(),
+            &mut setup.diagnostics,
+        ));
+    }
+    Ok(Prepared {
+        nominal,
+        problem,
+        measured: data,
+        validation,
+        setup,
+    })
+}
+
+/// The problem of `spec` on `robot` and `data`: the data converted as the spec says,
+/// the free parameters of the model, the weights, and the unseen parameters fixed
+/// or noted.
+pub fn prepare_problem(
+    robot: Robot,
+    data: &Dataset,
+    spec: &ModelSpec,
+) -> Result<(CalibrationProblem, SetupRecord), CliError> {
+    let mut setup = SetupRecord {
+        robot: robot.name.clone(),
+        data: data.name.clone(),
+        ..SetupRecord::default()
+    };
+    let weights = checked_weights(&spec.weights)?;
+    let converted = converted_data(data, &robot, spec.three_point, &mut setup)?;
+    let free = free_parameters(&robot, spec).map_err(CliError::Usage)?;
+    let reason = |setting: &str| {
+        if spec.given.contains(setting) {
+            format!("given (--{setting})")
+        } else {
+            "default".to_string()
+        }
+    };
+    setup.decide("model", spec.preset.as_str(), reason("model"));
+    setup.decide("frame", spec.frame.as_str(), reason("frame"));
+    setup.decide(
+        "tool",
+        free.tool.as_str(),
+        match spec.tool {
+            Some(_) => reason("tool"),
+            None if free.tool == Knowledge::Unknown => {
+                "default: the robot ends with a fixed tool module".into()
+            }
+            None => "default: the robot has no fixed tool module".into(),
+        },
+    );
+    let problem = CalibrationProblem::new(
+        robot,
+        free.layout,
+        converted,
+        Weights {
+            position: weights.position,
+            orientation: weights.orientation,
+        },
+    )
+    .map_err(CliError::Usage)?;
+    let unseen = if data.kind == MeasurementKind::Distance {
+        setup.decide(
+            "unseen",
+            "fix",
+            "distance data: the Jacobian is rank deficient by construction",
+        );
+        Unseen::Fix
+    } else {
+        setup.decide("unseen", spec.unseen_name(), reason("unseen"));
+        spec.unseen
+    };
+    let problem = match unseen {
+        Unseen::Fix => {
+            let positions = unseen::unseen_positions(&problem).map_err(CliError::Usage)?;
+            let labels: Vec<String> = positions.iter().map(|&k| problem.layout().label(k)).collect();
+            if !labels.is_empty() {
+                setup.notes.push(unseen::fixed_note(&labels));
+            }
+            setup.fixed_unseen = labels;
+            unseen::without(&problem, &positions).map_err(CliError::Usage)?
+        }
+        Unseen::Free => {
+            // Only a warning here: a failed analysis (non-finite Jacobian) is the solver's to report.
+            if let Ok(positions) = unseen::unseen_positions(&problem) {
+                let labels: Vec<String> = positions.iter().map(|&k| problem.layout().label(k)).collect();
+                if !labels.is_empty() {
+                    setup.notes.push(unseen::free_note(&labels));
+                }
+            }
+            problem
+        }
+    };
+    setup.free_parameters = (0..problem.layout().len())
+        .map(|k| problem.layout().label(k))
+        .collect();
+    Ok((problem, setup))
+}
+
+impl ModelSpec {
+    fn unseen_name(&self) -> &'static str {
+        match self.unseen {
+            Unseen::Fix => "fix",
+            Unseen::Free => "free",
+        }
+    }
+}
+
+/// The weights, checked finite and non-negative, not both zero.
+fn checked_weights(w: &WeightSpec) -> Result<WeightSpec, CliError> {
+    for (name, v) in [("--w1", w.position), ("--w2", w.orientation)] {
+        if !v.is_finite() || v < 0.0 {
+            return Err(CliError::Usage(format!(
+                "{name}: {v} must be a finite number >= 0"
+            )));
+        }
+    }
+    if w.position == 0.0 && w.orientation == 0.0 {
+        return Err(CliError::Usage(
+            "--w1 0 --w2 0: with both weights zero every residual is zero, and nothing can be calibrated"
+                .into(),
+        ));
+    }
+    Ok(*w)
+}
+
+/// The data the problem is built on: three-point data converted to poses when
+/// `method` says so, with the notes and diagnostics of the conversion.
+fn converted_data(
+    data: &Dataset,
+    robot: &Robot,
+    method: ThreePointMethod,
+    setup: &mut SetupRecord,
+) -> Result<Dataset, CliError> {
+    if data.kind != MeasurementKind::ThreePoint {
+        if method != ThreePointMethod::DEFAULT {
+            return Err(CliError::Usage(format!(
+                "--three-point applies to three-point data; {} holds {} measurements",
+                data.name,
+                data.kind.as_str()
+            )));
+        }
+        return Ok(data.clone());
+    }
+    let (fit, equation) = match method {
+        ThreePointMethod::Points => {
+            setup.notes.push(
+                "three-point data: residual on the nine measured coordinates p + R t_k − m_k (--three-point points)"
+                    .into(),
+            );
+            return Ok(data.clone());
+        }
+        ThreePointMethod::Pose(fit @ RotationFit::Kabsch) => {
+            (fit, "least-squares rotation (Kabsch), orthonormal")
+        }
+        ThreePointMethod::Pose(fit @ RotationFit::LineVectors) => (
+            fit,
+            "R_m = D_f D_o⁻¹ (Eq. 3.50–3.53), projected onto the nearest rotation for the pose residual",
+        ),
+    };
+    let target = robot.target.as_ref().ok_or_else(|| {
+        CliError::Usage(format!(
+            "{}: three-point measurements need a [target] in the robot file",
+            data.name
+        ))
+    })?;
+    let c = to_pose_dataset(data, target, fit).map_err(CliError::Usage)?;
+    setup.notes.push(format!(
+        "three-point data converted to {} poses by {} ({equation}); loss of orthogonality ‖R_mᵀR_m − I‖ \
+         before projection: max {:.3e}, RMS {:.3e}",
+        c.dataset.measurements.len(),
+        method.as_str(),
+        c.orthogonality_loss_max,
+        c.orthogonality_loss_rms
+    ));
+    setup.diagnostics.insert(
+        "three_point_orthogonality_loss_max".into(),
+        c.orthogonality_loss_max,
+    );
+    setup.diagnostics.insert(
+        "three_point_orthogonality_loss_rms".into(),
+        c.orthogonality_loss_rms,
+    );
+    Ok(c.dataset)
+}
+
+/// The note of a start from another robot's module corrections (`--from`).
+fn from_note(
+    from: &str,
+    robot: &str,
+    nominal: &Robot,
+    problem: &CalibrationProblem,
+    data: &Dataset,
+    validation: Option<&Dataset>,
+    diagnostics: &mut BTreeMap<String, f64>,
+) -> String {
+    let rms = |d: &Dataset, r: &Robot| accuracy(r, d).rms_position;
+    let mut note = format!(
+        "started from the module corrections of {from} (modules matched by listed index; base from {robot}): \
+         before re-identification, data RMS position {:.3e} m (nominal model {:.3e} m)",
+        rms(data, problem.robot()),
+        rms(data, nominal)
+    );
+    diagnostics.insert("from_nominal_data_rms_position".into(), rms(data, nominal));
+    if let Some(v) = validation {
+        note.push_str(&format!(
+            ", validation RMS position {:.3e} m (nominal model {:.3e} m)",
+            rms(v, problem.robot()),
+            rms(v, nominal)
+        ));
+        diagnostics.insert("from_nominal_validation_rms_position".into(), rms(v, nominal));
+    }
+    note
+}
