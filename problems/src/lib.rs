@@ -16,6 +16,7 @@ pub mod linear_model;
 pub mod measurement;
 pub mod params;
 pub mod reconfiguration;
+pub mod registration;
 pub mod robot;
 pub mod rotation;
 pub mod simulate;
