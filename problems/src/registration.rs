@@ -92,7 +92,8 @@ pub struct PointRegistration {
     pub tool: Vector3<f64>,
     /// RMS of ‖R_x (R_qi t + p_qi) + t_x − m_i‖ (m).
     pub rms: f64,
-    /// Alternation rounds run (0 with a known tool).
+    /// Rounds run, each an alternation step and a Gauss–Newton step (0 with a known
+    /// tool, or when the closed-form start is exact to round-off).
     pub iterations: usize,
 }
 
@@ -115,6 +116,10 @@ const DEGENERATE: f64 = 1e-10;
 
 /// Alternation stops when a round lowers the RMS by less than this, relatively.
 const RELATIVE_DECREASE: f64 = 1e-12;
+
+/// Rounds stop when the RMS is this small relative to the measurements' extent: the
+/// fit is exact to round-off and further "decreases" are noise.
+const ROUND_OFF: f64 = 1e-14;
 
 /// Alternation rounds at most.
 const MAX_ROUNDS: usize = 100;
@@ -150,7 +155,8 @@ pub fn flange_poses<Q: AsRef<[f64]>>(robot: &Robot, q: &[Q]) -> Vec<Transform> {
 ///   RMS never rises, but together they converge only linearly (slowly with few points,
 ///   when the start is t = 0); each round therefore ends with one Gauss–Newton step on
 ///   all nine unknowns, kept only if it lowers the RMS. Rounds stop when one lowers the
-///   RMS by less than 1e-12 relatively, or after 100.
+///   RMS by less than 1e-12 relatively, when the RMS is at round-off (1e-14 of the
+///   measurements' extent), or after 100.
 ///
 /// Errors: mismatched lengths, fewer than 3 measurements, non-finite input, collinear
 /// points, and with an unknown tool flange rotations that are all equal or all about
@@ -190,26 +196,37 @@ pub fn register_points(
         });
     }
     let tool_system = ToolSystem::new(flange)?;
-    let start = lifted_tool_point(flange, measured);
+    // Either start may see collinear points where the other does not (a pivoting
+    // flange has one position but its tool points spread).
     let mut best: Option<(Transform, Vector3<f64>, f64)> = None;
-    for t in std::iter::once(Vector3::zeros()).chain(start) {
-        let world = kabsch(&model_points(flange, &t), measured)?;
-        let rms = point_rms(flange, measured, &world, &t);
-        if best.is_none_or(|(_, _, b)| rms < b) {
-            best = Some((world, t, rms));
+    for t in [Some(Vector3::zeros()), lifted_tool_point(flange, measured)]
+        .into_iter()
+        .flatten()
+    {
+        if let Ok(world) = kabsch(&model_points(flange, &t), measured) {
+            let rms = point_rms(flange, measured, &world, &t);
+            if best.is_none_or(|(_, _, b)| rms < b) {
+                best = Some((world, t, rms));
+            }
         }
     }
-    let (mut world, mut t, mut rms) = best.expect("one start at least");
+    let (mut world, mut t, mut rms) = best.ok_or(RegistrationError::Collinear)?;
+    let measured_mean = mean(measured);
+    let extent = measured
+        .iter()
+        .map(|m| (m - measured_mean).norm())
+        .fold(0.0, f64::max);
     let mut iterations = 0;
-    while iterations < MAX_ROUNDS {
+    while iterations < MAX_ROUNDS && rms > ROUND_OFF * extent {
         iterations += 1;
         let before = rms;
         // The t_x of this step is superseded by the Kabsch step's, optimal for t_new.
         let (t_new, _) = tool_system.solve(&world.0, flange, measured);
-        let world_new = kabsch(&model_points(flange, &t_new), measured)?;
-        let rms_new = point_rms(flange, measured, &world_new, &t_new);
-        if rms_new < rms {
-            (world, t, rms) = (world_new, t_new, rms_new);
+        if let Ok(world_new) = kabsch(&model_points(flange, &t_new), measured) {
+            let rms_new = point_rms(flange, measured, &world_new, &t_new);
+            if rms_new < rms {
+                (world, t, rms) = (world_new, t_new, rms_new);
+            }
         }
         if let Some((world_new, t_new)) = gauss_newton_step(flange, measured, &world, &t) {
             let rms_new = point_rms(flange, measured, &world_new, &t_new);

@@ -145,7 +145,17 @@ fn points_with_an_unknown_tool_recover_frame_and_tool_exactly() {
         assert_transform_close(&fit.world, &x, 1e-9, "frame");
         assert!((fit.tool - t).norm() < 1e-9, "tool {} vs {}", fit.tool, t);
         assert!(fit.rms < 1e-9, "rms {}", fit.rms);
-        assert!((1..=100).contains(&fit.iterations));
+        // From 5 points on (10 pairs for the 9 unknowns of the distance system) the
+        // closed-form start is exact; with 4 the rounds start from t = 0.
+        if n >= 5 {
+            assert!(
+                fit.iterations <= 1,
+                "{} rounds after the closed form",
+                fit.iterations
+            );
+        } else {
+            assert!((1..100).contains(&fit.iterations));
+        }
     }
 }
 
