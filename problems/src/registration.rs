@@ -49,8 +49,9 @@ pub enum RegistrationError {
         /// Given.
         got: usize,
     },
-    /// An input holds NaN or infinity.
-    #[error("{what} {index} (counted from 0) is not finite")]
+    /// An input holds NaN, infinity, or a value beyond ±1e30 (the SVDs square products
+    /// of squares, which would overflow).
+    #[error("{what} {index} (counted from 0) is not a finite number within ±1e30")]
     NonFinite {
         /// `"flange pose"`, `"measurement"`, `"model point"` or `"tool"`.
         what: &'static str,
@@ -181,12 +182,9 @@ pub fn register_points(
     tool: Option<Vector3<f64>>,
 ) -> Result<PointRegistration, RegistrationError> {
     check_inputs(flange, measured.len(), 3)?;
-    check_finite(
-        "measurement",
-        measured.iter().map(|m| m.iter().all(|v| v.is_finite())),
-    )?;
+    check_values("measurement", measured.iter().map(|m| m.iter()))?;
     if let Some(t) = tool {
-        check_finite("tool", std::iter::once(t.iter().all(|v| v.is_finite())))?;
+        check_values("tool", std::iter::once(t.iter()))?;
         let world = kabsch(&model_points(flange, &t), measured)?;
         return Ok(PointRegistration {
             world,
@@ -269,18 +267,13 @@ pub fn register_poses(
 ) -> Result<PoseRegistration, RegistrationError> {
     let needed = if tool_known.is_some() { 1 } else { 3 };
     check_inputs(flange, measured.len(), needed)?;
-    check_finite(
+    check_values(
         "measurement",
-        measured
-            .iter()
-            .map(|(r, p)| r.iter().chain(p.iter()).all(|v| v.is_finite())),
+        measured.iter().map(|(r, p)| r.iter().chain(p.iter())),
     )?;
     let (world, tool) = match tool_known {
         Some(y) => {
-            check_finite(
-                "tool",
-                std::iter::once(y.0.iter().chain(y.1.iter()).all(|v| v.is_finite())),
-            )?;
+            check_values("tool", std::iter::once(y.0.iter().chain(y.1.iter())))?;
             let sum: Matrix3<f64> = flange
                 .iter()
                 .zip(measured)
@@ -339,14 +332,8 @@ pub fn similarity_scale(model: &[Vector3<f64>], measured: &[Vector3<f64>]) -> Re
             got: model.len(),
         });
     }
-    check_finite(
-        "model point",
-        model.iter().map(|m| m.iter().all(|v| v.is_finite())),
-    )?;
-    check_finite(
-        "measurement",
-        measured.iter().map(|m| m.iter().all(|v| v.is_finite())),
-    )?;
+    check_values("model point", model.iter().map(|m| m.iter()))?;
+    check_values("measurement", measured.iter().map(|m| m.iter()))?;
     let (model_mean, measured_mean) = (mean(model), mean(measured));
     let variance = model.iter().map(|x| (x - model_mean).norm_squared()).sum::<f64>();
     let scale_of_model = model.iter().map(|x| x.norm_squared()).sum::<f64>();
@@ -450,18 +437,25 @@ fn check_inputs(flange: &[Transform], measured: usize, needed: usize) -> Result<
             got: measured,
         });
     }
-    check_finite(
+    check_values(
         "flange pose",
-        flange
-            .iter()
-            .map(|(r, p)| r.iter().chain(p.iter()).all(|v| v.is_finite())),
+        flange.iter().map(|(r, p)| r.iter().chain(p.iter())),
     )
 }
 
-/// The first index whose flag is false, as an error.
-fn check_finite(what: &'static str, finite: impl Iterator<Item = bool>) -> Result<(), RegistrationError> {
-    match finite.enumerate().find(|(_, ok)| !ok) {
-        Some((index, _)) => Err(RegistrationError::NonFinite { what, index }),
+/// Largest magnitude accepted: the distance system holds fourth powers of coordinates
+/// and the SVDs square their entries again, far from overflow at 1e30.
+const LARGEST: f64 = 1e30;
+
+/// The first index whose values are not all finite numbers within ±[`LARGEST`], as an
+/// error.
+fn check_values<'a, V: IntoIterator<Item = &'a f64>>(
+    what: &'static str,
+    mut items: impl Iterator<Item = V>,
+) -> Result<(), RegistrationError> {
+    // `abs() <= LARGEST` is false for NaN and infinities too.
+    match items.position(|values| !values.into_iter().all(|v| v.abs() <= LARGEST)) {
+        Some(index) => Err(RegistrationError::NonFinite { what, index }),
         None => Ok(()),
     }
 }

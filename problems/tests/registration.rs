@@ -429,15 +429,17 @@ fn degenerate_geometry_gives_errors_that_say_why() {
             measured: 3
         })
     );
-    let mut bad = plane_measured.clone();
-    bad[2].y = f64::NAN;
-    assert_eq!(
-        register_points(&plane, &bad, Some(Vector3::zeros())),
-        Err(RegistrationError::NonFinite {
-            what: "measurement",
-            index: 2
-        })
-    );
+    for value in [f64::NAN, f64::INFINITY, 1e31] {
+        let mut bad = plane_measured.clone();
+        bad[2].y = value;
+        assert_eq!(
+            register_points(&plane, &bad, Some(Vector3::zeros())),
+            Err(RegistrationError::NonFinite {
+                what: "measurement",
+                index: 2
+            })
+        );
+    }
 
     // MRR-1 turns about the base z only (R, R, P): the tool point along the flange's
     // z (base z through Ry(180°)) is not identifiable, from points or from poses.
@@ -507,14 +509,15 @@ fn a_tool_frame_needs_a_fixed_last_module() {
 fn transform_strategy() -> impl Strategy<Value = Transform> {
     (
         prop::array::uniform3(-4.0f64..4.0),
-        prop::array::uniform3(prop_oneof![Just(0.0), Just(1.0), -2.0f64..2.0]),
+        prop::array::uniform3(prop_oneof![Just(0.0), Just(1.0), -2.0f64..2.0, -1e29f64..1e29]),
     )
         .prop_map(|(phi, p)| (exp_so3(&Vector3::from(phi)), Vector3::from(p)))
 }
 
 proptest! {
     /// Arbitrary small inputs — repeated points, identical orientations, one or two
-    /// measurements — give a finite result or an error, never a panic or NaN.
+    /// measurements, coordinates up to 1e29 — give a finite result or an error, never a
+    /// panic or NaN.
     #[test]
     fn arbitrary_inputs_never_panic_or_give_nan(
         flange in prop::collection::vec(transform_strategy(), 0..6),
