@@ -264,7 +264,8 @@ fn a_z_down_world_like_vicon_is_registered_and_applied() {
 }
 
 /// A world whose base PRY angles land at (or next to) θy = ±90°, where the PRY
-/// inverse is not unique: the base written back still gives R_x R₀ to round-off.
+/// inverse is not unique: the base written back still gives R_x R₀ to round-off, and
+/// a tool module turned there still gives F·Y.
 #[test]
 fn a_world_at_the_pry_singularity_is_applied_exactly() {
     let mut rng = ChaCha8Rng::seed_from_u64(6);
@@ -281,6 +282,17 @@ fn a_world_at_the_pry_singularity_is_applied_exactly() {
             let (a, b) = (before.tip(&q), after.tip(&q));
             let want = compose(&x, &(a.rotation, a.position));
             assert_transform_close(&(b.rotation, b.position), &want, 1e-9, "apply_world");
+        }
+        // The same for the tool module: a tool frame that puts its PRY at θy = ±90°.
+        let tool = robot.modules.last().unwrap();
+        let static_rotation = rot_x(tool.pry.x) * rot_y(tool.pry.y) * rot_z(tool.pry.z);
+        let y = (static_rotation.transpose() * x.0, Vector3::new(0.01, 0.02, -0.03));
+        let registered = apply_tool_frame(&robot, &y).unwrap();
+        let after = Chain::new(&registered);
+        for q in random_postures(&robot, 10, &mut rng) {
+            let (a, b) = (before.tip(&q), after.tip(&q));
+            let want = compose(&(a.rotation, a.position), &y);
+            assert_transform_close(&(b.rotation, b.position), &want, 1e-9, "apply_tool_frame");
         }
     }
 }
