@@ -44,6 +44,36 @@ impl RobotArgs {
     }
 }
 
+/// A command's defaults for the model options a user did not give.
+#[derive(Debug, Clone, Copy)]
+pub struct Defaults {
+    /// `--frame`.
+    pub frame: Knowledge,
+    /// `--unseen`.
+    pub unseen: Unseen,
+}
+
+impl Defaults {
+    /// Measurement files: a tracker's frame is never the robot's base, and only the
+    /// identifiable parameters are free (`calibrate`, `evaluate`, `compare` on files).
+    pub const MEASURED: Defaults = Defaults {
+        frame: Knowledge::Unknown,
+        unseen: Unseen::Fix,
+    };
+    /// `analyze`: as measured, but the unseen parameters stay free, for the analysis
+    /// to show them.
+    pub const ANALYZE: Defaults = Defaults {
+        frame: Knowledge::Unknown,
+        unseen: Unseen::Free,
+    };
+    /// Built-in studies: simulated in the robot's own frame, every parameter free
+    /// (lm steps in the visible directions), as they always were.
+    pub const STUDY: Defaults = Defaults {
+        frame: Knowledge::Known,
+        unseen: Unseen::Free,
+    };
+}
+
 /// The calibration model, shared by `calibrate`, `analyze`, `compare` and `evaluate`.
 #[derive(Args, Debug, Clone, Default)]
 pub struct ModelArgs {
@@ -52,7 +82,8 @@ pub struct ModelArgs {
     #[arg(long, value_name = "PRESET")]
     pub model: Option<String>,
     /// The measurement frame: known (as in the robot file) or unknown (identify its six
-    /// parameters base.*).
+    /// parameters base.*, started from a closed-form registration). Default: unknown for
+    /// measurement files, known for built-in studies.
     #[arg(long, value_name = "known|unknown")]
     pub frame: Option<String>,
     /// Same as --frame unknown (kept from earlier versions).
@@ -146,8 +177,12 @@ fn parse_quantity(text: &str, option: &str, units: &[(&str, f64)], what: &str) -
 }
 
 impl ModelArgs {
-    /// The model spec; `unseen_default` is the command's default for `--unseen`.
-    pub fn spec(&self, unseen_default: Unseen) -> Result<ModelSpec, CliError> {
+    /// The model spec, with the command's defaults for what was not given.
+    pub fn spec(&self, defaults: Defaults) -> Result<ModelSpec, CliError> {
+        let Defaults {
+            frame: frame_default,
+            unseen: unseen_default,
+        } = defaults;
         let preset = choice(
             self.model.as_deref(),
             "--model",
@@ -167,7 +202,7 @@ impl ModelArgs {
         let frame = frame.unwrap_or(if self.base_errors {
             Knowledge::Unknown
         } else {
-            Knowledge::Known
+            frame_default
         });
         let tool = choice(
             self.tool.as_deref(),

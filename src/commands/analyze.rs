@@ -4,10 +4,10 @@
 //! predicts ([`crate::analysis`]).
 
 use crate::analysis::identifiability_of;
-use crate::args::{ModelArgs, RobotArgs};
+use crate::args::{Defaults, ModelArgs, RobotArgs};
 use crate::error::CliError;
 use crate::output::Outputs;
-use crate::setup::{prepare, Inputs, Unseen};
+use crate::setup::{prepare, Inputs};
 use clap::Args;
 use std::path::PathBuf;
 
@@ -53,7 +53,7 @@ pub fn run(args: &AnalyzeArgs) -> Result<(), CliError> {
         data: args.data.clone(),
         validation: args.validation.clone(),
     };
-    let prepared = prepare(&inputs, &args.model.spec(Unseen::Free)?)?;
+    let prepared = prepare(&inputs, &args.model.spec(Defaults::ANALYZE)?)?;
     for note in &prepared.setup.notes {
         crate::outln!("note: {note}");
     }

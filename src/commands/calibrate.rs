@@ -1,10 +1,10 @@
 //! `mrrcal calibrate`: identify Δg from measurements, write the calibrated robot.
 
-use crate::args::{ModelArgs, RobotArgs};
+use crate::args::{Defaults, ModelArgs, RobotArgs};
 use crate::calibration_run::{calibrate_measured, calibrated_robot, today, BeforeAfter, CalibrationRun};
 use crate::error::CliError;
 use crate::output::Outputs;
-use crate::setup::{prepare, Inputs, RobotSource, Unseen};
+use crate::setup::{prepare, Inputs, RobotSource};
 use clap::Args;
 use mrrcal_problems::io::robot_toml;
 use mrrcal_solvers::options::{parse_assignments, OptionMap};
@@ -114,7 +114,7 @@ pub fn run(args: &CalibrateArgs) -> Result<(), CliError> {
         data: args.data.clone(),
         validation: args.validation.clone(),
     };
-    let spec = args.model.spec(Unseen::Fix)?;
+    let spec = args.model.spec(Defaults::MEASURED)?;
     let prepared = prepare(&inputs, &spec)?;
     let problem = &prepared.problem;
     let x0 = Vector::zeros(problem.layout().len());

@@ -8,7 +8,7 @@
 //! columns and the machine are reported and the rest is still identical.
 
 use crate::analysis::identifiability_of;
-use crate::args::{ModelArgs, RobotArgs};
+use crate::args::{Defaults, ModelArgs, RobotArgs};
 use crate::calibration_run::{today, VERSION};
 use crate::commands::{count_in, non_negative, parse_numbers, MAX_POSES, MAX_THREADS, MAX_TRIALS};
 use crate::compare::metrics::{Outcome, SuccessRule};
@@ -21,7 +21,7 @@ use crate::compare::{run_study, trial, Comparison};
 use crate::error::CliError;
 use crate::output::Outputs;
 use crate::report::{Report, RunCard};
-use crate::setup::{prepare, Inputs, Knowledge, RobotSource, Unseen};
+use crate::setup::{prepare, Inputs, Knowledge, RobotSource};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use mrrcal_problems::measurement::MeasurementKind;
@@ -157,7 +157,7 @@ pub fn resolve_study(args: &CompareArgs) -> Result<Study, CliError> {
             design.error_sigma = error_sigma.unwrap_or(design.error_sigma);
             // Built-in studies leave the unseen parameters free (lm steps in the visible
             // directions) unless --unseen says otherwise.
-            let model = args.model.spec(Unseen::Free)?;
+            let model = args.model.spec(Defaults::STUDY)?;
             design.base_errors = model.frame == Knowledge::Unknown;
             let start_perturbation = levels.unwrap_or(builtin.start_perturbation);
             let widest = start_perturbation
@@ -196,7 +196,7 @@ pub fn resolve_study(args: &CompareArgs) -> Result<Study, CliError> {
             let default_list: Vec<String> = DEFAULT_SOLVERS.iter().map(|s| s.to_string()).collect();
             let solvers = resolve(&solver_list(&default_list), &args.options, &[])?;
             let source = args.robot.source()?;
-            let model = args.model.spec(Unseen::Fix)?;
+            let model = args.model.spec(Defaults::MEASURED)?;
             let inputs = Inputs {
                 robot: source.clone(),
                 from: None,

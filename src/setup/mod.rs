@@ -15,6 +15,7 @@
 
 pub mod model;
 pub mod reassemble;
+pub mod register;
 pub mod robot_source;
 pub mod unseen;
 
@@ -188,6 +189,15 @@ pub fn prepare_problem(
             None => "default: the robot has no fixed tool module".into(),
         },
     );
+    let robot = register::registered(
+        robot,
+        data,
+        register::Unknowns {
+            frame: spec.frame,
+            tool: free.tool,
+        },
+        &mut setup,
+    )?;
     let problem = CalibrationProblem::new(
         robot,
         free.layout,
