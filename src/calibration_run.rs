@@ -38,6 +38,10 @@ pub struct CalibrationRun {
     pub data: BeforeAfter,
     /// Accuracy on the validation data, when given.
     pub validation: Option<BeforeAfter>,
+    /// Accuracy on the validation poses whose joint values lie within the ranges of the
+    /// identification data, when some do not (extrapolation).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub validation_in_range: Option<BeforeAfter>,
     /// Whether the solver failed (diverged, numerical error, or a worse cost than at the start).
     pub failed: bool,
 }
@@ -83,6 +87,7 @@ pub fn calibrate_measured(
         setup: None,
         data: measure(measured),
         validation: validation.map(measure),
+        validation_in_range: None,
         record,
         failed,
     })

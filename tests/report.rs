@@ -154,6 +154,7 @@ fn calibration(record: RunRecord, after: (f64, f64)) -> CalibrationRun {
     let before = accuracy(1e-2, 1e-2);
     CalibrationRun {
         setup: None,
+        validation_in_range: None,
         record,
         data: BeforeAfter {
             before,

@@ -52,6 +52,7 @@ pub fn run(args: &AnalyzeArgs) -> Result<(), CliError> {
         from: None,
         data: args.data.clone(),
         validation: args.validation.clone(),
+        holdout: None,
     };
     let prepared = prepare(&inputs, &args.model.spec(Defaults::ANALYZE)?)?;
     for note in &prepared.setup.notes {

@@ -4,10 +4,14 @@ use crate::args::{Defaults, ModelArgs, RobotArgs};
 use crate::calibration_run::{calibrate_measured, calibrated_robot, today, BeforeAfter, CalibrationRun};
 use crate::error::CliError;
 use crate::output::Outputs;
-use crate::setup::{prepare, Inputs, RobotSource};
+use crate::report::console::{self, NoiseFloor};
+use crate::setup::validation::parse_fraction;
+use crate::setup::{prepare, Holdout, Inputs, ModelSpec, Prepared, RobotSource};
 use clap::Args;
+use mrrcal_problems::accuracy::accuracy;
 use mrrcal_problems::io::robot_toml;
 use mrrcal_solvers::options::{parse_assignments, OptionMap};
+use mrrcal_solvers::problem::Residuals;
 use mrrcal_solvers::problem::Vector;
 use mrrcal_solvers::registry;
 use std::path::PathBuf;
@@ -24,6 +28,10 @@ pub struct CalibrateArgs {
     /// Validation measurements (poses not used for identification), for the accuracy report.
     #[arg(long)]
     pub validation: Option<String>,
+    /// Without --validation: hold out this share of --data for validation, chosen by
+    /// a split seeded by --seed (e.g. 25% or 0.25).
+    #[arg(long, value_name = "SHARE", conflicts_with = "validation")]
+    pub holdout: Option<String>,
     /// Solver (see `mrrcal solvers`).
     #[arg(long, default_value = "lm")]
     pub solver: String,
@@ -56,53 +64,26 @@ pub fn solver_options(solver: &str, options: &[String]) -> Result<OptionMap, Cli
     Ok(given)
 }
 
-fn accuracy_lines(label: &str, ba: &BeforeAfter) -> String {
-    let orientation = |v: Option<f64>| {
-        v.map(|v| format!("{v:>14.3e}"))
-            .unwrap_or_else(|| format!("{:>14}", "-"))
-    };
-    format!(
-        "{label:<20}{:>14.3e}{:>14.3e}{}{}\n{:<20}{:>14.3e}{:>14.3e}{}{}\n",
-        ba.before.rms_position,
-        ba.before.max_position,
-        orientation(ba.before.rms_orientation),
-        orientation(ba.before.max_orientation),
-        "  after",
-        ba.after.rms_position,
-        ba.after.max_position,
-        orientation(ba.after.rms_orientation),
-        orientation(ba.after.max_orientation),
-    )
-}
-
-/// A human summary of a calibration run.
-pub fn summary(run: &CalibrationRun) -> String {
-    let r = &run.record;
-    let mut out = format!(
-        "solver {}: {} — {}\n  iterations {}, residual evaluations {}, Jacobian evaluations {}, cost {:.6e} -> {:.6e}, {:.3} ms\n\n",
-        r.solver,
-        r.termination.status.as_str(),
-        r.termination.message,
-        r.iterations,
-        r.residual_evaluations,
-        r.jacobian_evaluations,
-        r.initial_cost,
-        r.final_cost,
-        r.solve_seconds * 1e3
-    );
-    out.push_str(&format!(
-        "{:<20}{:>14}{:>14}{:>14}{:>14}\n",
-        "accuracy", "RMS pos (m)", "max pos (m)", "RMS rot (rad)", "max rot (rad)"
-    ));
-    out.push_str(&accuracy_lines("data  before", &run.data));
-    if let Some(v) = &run.validation {
-        out.push_str(&accuracy_lines("validation  before", v));
+/// The noise floor of a run's verdicts: σ as given (`--sigma-pos`), else estimated
+/// from the residuals of the fit, σ̂² = ‖r‖² / (m − p) in the residual's weighted
+/// units, divided by w₁ for a coordinate (p the free parameters, all identifiable
+/// when the unseen are fixed). None when there are no degrees of freedom left.
+fn noise_floor(prepared: &Prepared, spec: &ModelSpec, run: &CalibrationRun) -> Option<NoiseFloor> {
+    let kind = prepared.measured.kind;
+    if let Some(sigma) = spec.weights.sigma_position {
+        return Some(NoiseFloor {
+            sigma_position: sigma,
+            estimated: false,
+            kind,
+        });
     }
-    let setup_notes = run.setup.iter().flat_map(|s| &s.notes);
-    for note in setup_notes.chain(&r.notes) {
-        out.push_str(&format!("note: {note}\n"));
-    }
-    out
+    let m = prepared.problem.num_residuals();
+    let p = prepared.problem.num_params();
+    (m > p && spec.weights.position > 0.0).then(|| NoiseFloor {
+        sigma_position: (2.0 * run.record.final_cost / (m - p) as f64).sqrt() / spec.weights.position,
+        estimated: true,
+        kind,
+    })
 }
 
 /// Calibrate and write the outputs.
@@ -113,6 +94,17 @@ pub fn run(args: &CalibrateArgs) -> Result<(), CliError> {
         from: args.from.clone().map(RobotSource::Named),
         data: args.data.clone(),
         validation: args.validation.clone(),
+        holdout: args
+            .holdout
+            .as_deref()
+            .map(|h| {
+                parse_fraction(h).map(|fraction| Holdout {
+                    fraction,
+                    seed: args.seed,
+                })
+            })
+            .transpose()
+            .map_err(CliError::Usage)?,
     };
     let spec = args.model.spec(Defaults::MEASURED)?;
     let prepared = prepare(&inputs, &spec)?;
@@ -127,8 +119,16 @@ pub fn run(args: &CalibrateArgs) -> Result<(), CliError> {
         &prepared.measured,
         prepared.validation.as_ref(),
     )?;
+    if let Some(inside) = &prepared.validation_in_range {
+        let x = Vector::from_column_slice(&run.record.parameters);
+        run.validation_in_range = Some(BeforeAfter {
+            before: accuracy(&problem.corrected_robot(&x0), inside),
+            after: accuracy(&problem.corrected_robot(&x), inside),
+        });
+    }
     run.setup = Some(prepared.setup.clone());
-    crate::out!("{}", summary(&run));
+    let noise = noise_floor(&prepared, &spec, &run);
+    crate::out!("{}", console::summary(&run, noise.as_ref()));
     let mut outputs = Outputs::new();
     if let Some(json) = &args.json {
         let text = serde_json::to_string_pretty(&run).map_err(|e| CliError::Output(e.to_string()))?;

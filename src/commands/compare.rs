@@ -202,6 +202,7 @@ pub fn resolve_study(args: &CompareArgs) -> Result<Study, CliError> {
                 from: None,
                 data: data.clone(),
                 validation: args.validation.clone(),
+                holdout: None,
             };
             let prepared = prepare(&inputs, &model)?;
             let truth = args

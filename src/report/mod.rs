@@ -8,6 +8,7 @@
 //! thread count (the wall times, the date and the machine description are the only
 //! things left out).
 
+pub mod console;
 pub mod history_csv;
 pub mod markdown;
 pub mod plots;

@@ -18,6 +18,7 @@ pub mod reassemble;
 pub mod register;
 pub mod robot_source;
 pub mod unseen;
+pub mod validation;
 
 pub use model::{free_parameters, Knowledge, ModelPreset, ModelSpec, Unseen, WeightSpec};
 pub use robot_source::RobotSource;
@@ -86,8 +87,11 @@ pub struct Prepared {
     /// The identification data as measured (the problem's may be converted, e.g.
     /// three-point centres to poses).
     pub measured: Dataset,
-    /// Validation data, when given.
+    /// Validation data, when given (or held out by `--holdout`).
     pub validation: Option<Dataset>,
+    /// The validation poses within the joint ranges of the identification data, when
+    /// some validation poses lie outside them.
+    pub validation_in_range: Option<Dataset>,
     /// What the setup did.
     pub setup: SetupRecord,
 }
@@ -104,6 +108,17 @@ pub struct Inputs {
     pub data: String,
     /// Validation measurements (CSV), when given.
     pub validation: Option<String>,
+    /// Without a validation file: hold out this share of the data (seeded split).
+    pub holdout: Option<Holdout>,
+}
+
+/// A seeded hold-out split of the identification data (`--holdout 25%`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Holdout {
+    /// The share held out, in (0, 1).
+    pub fraction: f64,
+    /// The seed of the split.
+    pub seed: u64,
 }
 
 /// Load the inputs and make the problem of `spec` ([`prepare_problem`]).
@@ -120,6 +135,18 @@ pub fn prepare(inputs: &Inputs, spec: &ModelSpec) -> Result<Prepared, CliError> 
         .as_deref()
         .map(|v| load_dataset(v, &robot))
         .transpose()?;
+    let (data, validation) = match (inputs.holdout, validation) {
+        (Some(_), Some(_)) => {
+            return Err(CliError::Usage(
+                "--holdout splits --data when there is no validation file; --validation is given".into(),
+            ))
+        }
+        (Some(h), None) => {
+            let (fit, held) = validation::holdout(&data, h.fraction, h.seed).map_err(CliError::Usage)?;
+            (fit, Some(held))
+        }
+        (None, v) => (data, v),
+    };
     if let Some(v) = &validation {
         if v.kind != data.kind {
             return Err(CliError::Usage(format!(
@@ -133,6 +160,11 @@ pub fn prepare(inputs: &Inputs, spec: &ModelSpec) -> Result<Prepared, CliError> 
     let (problem, mut setup) = prepare_problem(robot, &data, spec)?;
     setup.robot = inputs.robot.describe();
     setup.validation = validation.as_ref().map(|v| v.name.clone());
+    let validation_in_range = validation.as_ref().and_then(|v| {
+        let (inside, note) = validation::within_ranges(problem.robot(), &data, v)?;
+        setup.notes.push(note);
+        Some(inside)
+    });
     if let Some(from) = &inputs.from {
         setup.notes.push(from_note(
             &from.describe(),
@@ -149,6 +181,7 @@ pub fn prepare(inputs: &Inputs, spec: &ModelSpec) -> Result<Prepared, CliError> 
         problem,
         measured: data,
         validation,
+        validation_in_range,
         setup,
     })
 }

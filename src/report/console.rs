@@ -1,0 +1,149 @@
+//! What `calibrate` and `evaluate` print: the solver's brief line, the accuracy in mm
+//! and degrees on every dataset with a verdict against the noise floor, and the
+//! notes of the setup and of the back end.
+
+use crate::calibration_run::{BeforeAfter, CalibrationRun};
+use mrrcal_problems::accuracy::Accuracy;
+use mrrcal_problems::measurement::MeasurementKind;
+use serde::Serialize;
+
+/// The measurement noise a verdict is judged against.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct NoiseFloor {
+    /// σ of one measured coordinate (m).
+    pub sigma_position: f64,
+    /// Whether σ was given (`--sigma-pos`) or estimated from the residuals.
+    pub estimated: bool,
+    /// The kind of the measurements (sets the expected error of a noise-only model).
+    #[serde(skip)]
+    pub kind: MeasurementKind,
+}
+
+impl NoiseFloor {
+    /// The RMS position error of a model that is exact, on held-out measurements:
+    /// √3·σ for a 3-D point (positions, poses, three-point centres), σ for a distance.
+    pub fn expected_rms(&self) -> f64 {
+        match self.kind {
+            MeasurementKind::Distance => self.sigma_position,
+            _ => 3f64.sqrt() * self.sigma_position,
+        }
+    }
+
+    /// "at the noise floor" within 25 %, else how many times above it.
+    pub fn verdict(&self, rms_position: f64) -> String {
+        let ratio = rms_position / self.expected_rms();
+        let sigma = format!(
+            "σ {} {:.3} mm",
+            if self.estimated { "estimated" } else { "given" },
+            self.sigma_position * 1e3
+        );
+        if !ratio.is_finite() {
+            format!("no verdict ({sigma})")
+        } else if ratio <= 1.25 {
+            format!("at the noise floor ({sigma})")
+        } else {
+            format!("{ratio:.1}× the noise floor ({sigma})")
+        }
+    }
+}
+
+fn mm(v: f64) -> String {
+    format!("{:>10.4}", v * 1e3)
+}
+
+fn deg(v: Option<f64>) -> String {
+    v.map(|v| format!("{:>10.4}", v.to_degrees()))
+        .unwrap_or_else(|| format!("{:>10}", "-"))
+}
+
+fn rows(label: &str, ba: &BeforeAfter) -> String {
+    let line = |label: &str, when: &str, a: &Accuracy| {
+        format!(
+            "{label:<40}{when:<8}{}{}{}{}\n",
+            mm(a.rms_position),
+            mm(a.max_position),
+            deg(a.rms_orientation),
+            deg(a.max_orientation)
+        )
+    };
+    line(label, "before", &ba.before) + &line("", "after", &ba.after)
+}
+
+/// The accuracy table and verdicts of a run.
+pub fn accuracy_table(run: &CalibrationRun, noise: Option<&NoiseFloor>) -> String {
+    let mut out = format!(
+        "{:<48}{:>10}{:>10}{:>10}{:>10}\n",
+        "accuracy (mm, degrees)", "RMS pos", "max pos", "RMS rot", "max rot"
+    );
+    out.push_str(&rows(&format!("fit, {} poses", run.data.after.count), &run.data));
+    if let Some(v) = &run.validation {
+        out.push_str(&rows(&format!("validation, {} held-out poses", v.after.count), v));
+    }
+    if let Some(v) = &run.validation_in_range {
+        out.push_str(&rows(
+            &format!("  of which {} within the fit's ranges", v.after.count),
+            v,
+        ));
+    }
+    match (noise, &run.validation) {
+        (Some(n), Some(v)) => out.push_str(&format!(
+            "validation: RMS {:.3} mm, max {:.3} mm, before {:.3} mm — {}\n",
+            v.after.rms_position * 1e3,
+            v.after.max_position * 1e3,
+            v.before.rms_position * 1e3,
+            n.verdict(v.after.rms_position)
+        )),
+        (_, None) => out.push_str(
+            "no held-out data: the fit error is optimistic (give --validation FILE, or --holdout 25% to hold out part \
+             of --data)\n",
+        ),
+        (None, Some(_)) => {}
+    }
+    out
+}
+
+/// The whole console summary of a calibration run.
+pub fn summary(run: &CalibrationRun, noise: Option<&NoiseFloor>) -> String {
+    let r = &run.record;
+    let mut out = format!(
+        "solver {}: {} — {}\n  iterations {}, residual evaluations {}, Jacobian evaluations {}, cost {:.6e} -> {:.6e}, {:.3} ms\n\n",
+        r.solver,
+        r.termination.status.as_str(),
+        r.termination.message,
+        r.iterations,
+        r.residual_evaluations,
+        r.jacobian_evaluations,
+        r.initial_cost,
+        r.final_cost,
+        r.solve_seconds * 1e3
+    );
+    out.push_str(&accuracy_table(run, noise));
+    let setup_notes = run.setup.iter().flat_map(|s| &s.notes);
+    for note in setup_notes.chain(&r.notes) {
+        out.push_str(&format!("note: {note}\n"));
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn verdicts_against_the_noise_floor() {
+        let floor = NoiseFloor {
+            sigma_position: 1e-5,
+            estimated: true,
+            kind: MeasurementKind::Position,
+        };
+        assert!(floor
+            .verdict(1.8e-5)
+            .starts_with("at the noise floor (σ estimated 0.010 mm)"));
+        assert!(floor.verdict(1.732e-4).starts_with("10.0× the noise floor"));
+        let distance = NoiseFloor {
+            kind: MeasurementKind::Distance,
+            ..floor
+        };
+        assert_eq!(distance.expected_rms(), 1e-5);
+    }
+}
