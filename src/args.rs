@@ -112,8 +112,9 @@ pub struct ModelArgs {
     /// σ of a measured rotation per axis, e.g. 0.1deg or 1e-3 (radians): w2 = 1/σ.
     #[arg(long, value_name = "ANGLE")]
     pub sigma_rot: Option<String>,
-    /// The parameters the data cannot see: fix (hold them at nominal; the default for
-    /// calibrate, analyze and user files) or free (lm steps in the visible directions).
+    /// The parameters the data cannot see: fix (hold them at nominal; the default of
+    /// calibrate, evaluate and compare on files) or free (lm steps in the visible
+    /// directions; the default of analyze and built-in studies).
     #[arg(long, value_name = "fix|free")]
     pub unseen: Option<String>,
     /// Same as --unseen fix (kept from earlier versions).

@@ -26,6 +26,8 @@ pub enum Command {
     Calibrate(commands::calibrate::CalibrateArgs),
     /// Identifiability of the parameters from a dataset: rank, singular values, κ, O1–O4, null space.
     Analyze(commands::analyze::AnalyzeArgs),
+    /// The accuracy of an existing model on new measurements (frame registered again).
+    Evaluate(commands::evaluate::EvaluateArgs),
     /// Compare solvers on identical datasets and write a Markdown report with plots.
     Compare(commands::compare::CompareArgs),
     /// List the solvers with their options and defaults.
@@ -64,6 +66,7 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
         Command::Simulate(args) => commands::simulate::run(&args),
         Command::Calibrate(args) => commands::calibrate::run(&args),
         Command::Analyze(args) => commands::analyze::run(&args),
+        Command::Evaluate(args) => commands::evaluate::run(&args),
         Command::Compare(args) => commands::compare::run(&args),
         Command::Solvers(args) => commands::solvers::run(&args),
         Command::Show(args) => commands::show::run(&args),

@@ -192,6 +192,8 @@ fn mrr1_pose_and_position_data_through_the_command_line() {
         let json = out.join("analysis.json");
         let o = mrrcal(&[
             "analyze",
+            "--frame",
+            "known",
             "--robot",
             "mrr1",
             "--data",
@@ -291,6 +293,8 @@ fn bad_input_exits_2_with_an_error_line() {
         let assignment = format!("{}={}", bad[0], bad[1]);
         let o = mrrcal(&[
             "analyze",
+            "--frame",
+            "known",
             "--robot",
             "mrr1",
             "--data",
@@ -307,6 +311,8 @@ fn bad_input_exits_2_with_an_error_line() {
     let json = dir.path().join("no-such-dir").join("a.json");
     let o = mrrcal(&[
         "analyze",
+        "--frame",
+        "known",
         "--robot",
         "mrr1",
         "--data",

@@ -107,6 +107,8 @@ fn ga_on_the_reconfigured_mrr1_reaches_the_fitness_of_fig_7_5() {
     ]));
     ok(mrrcal(&[
         "calibrate",
+        "--frame",
+        "known",
         "--robot",
         "mrr1-reconfigured",
         "--data",
@@ -166,6 +168,8 @@ fn reconfigured_mrr1_calibrates_with_lm_and_ga() {
         );
         let mut args = vec![
             "calibrate",
+            "--frame",
+            "known",
             "--robot",
             "mrr1-reconfigured",
             "--data",
@@ -231,6 +235,8 @@ fn module_corrections_survive_reassembly() {
     simulate("mrr1-reconfigured", "3", "reconfigured");
     ok(mrrcal(&[
         "calibrate",
+        "--frame",
+        "known",
         "--robot",
         "mrr1",
         "--data",
@@ -247,6 +253,8 @@ fn module_corrections_survive_reassembly() {
         );
         let stdout = ok(mrrcal(&[
             "calibrate",
+            "--frame",
+            "known",
             "--robot",
             "mrr1-reconfigured",
             "--from",
@@ -268,6 +276,8 @@ fn module_corrections_survive_reassembly() {
     // model's modules may not carry over.
     let warned = ok(mrrcal(&[
         "calibrate",
+        "--frame",
+        "known",
         "--robot",
         "mrr1",
         "--data",
@@ -314,6 +324,6 @@ fn module_corrections_survive_reassembly() {
     eprintln!("reassembled calibration: {before:.3e} m before re-identification, {after:.3e} m after");
     assert!(before < nominal_rms / 2.0, "{before} vs nominal {nominal_rms}");
     assert!(after < 3e-5);
-    let notes = identified["record"]["notes"].to_string();
+    let notes = identified["setup"]["notes"].to_string();
     assert!(notes.contains("before re-identification"), "{notes}");
 }

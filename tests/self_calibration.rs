@@ -46,6 +46,8 @@ fn self_calibrate(robot: &str, poses: usize, extra: &[&str], dir: &Path) -> Outc
     );
     let mut args = vec![
         "calibrate",
+        "--frame",
+        "known",
         "--robot",
         robot,
         "--data",
@@ -76,7 +78,7 @@ fn validation(o: &Outcome) -> (f64, f64) {
 }
 
 fn unseen_note(o: &Outcome) -> String {
-    let notes: Vec<String> = o.record["record"]["notes"]
+    let notes: Vec<String> = o.record["setup"]["notes"]
         .as_array()
         .unwrap()
         .iter()
@@ -182,6 +184,8 @@ fn unseen_parameters_are_fixed_by_default_for_position_data() {
         let (out, record) = (d(&format!("{name}.toml")), d(&format!("{name}.json")));
         let mut args = vec![
             "calibrate",
+            "--frame",
+            "known",
             "--robot",
             "mrr1",
             "--validation",

@@ -129,6 +129,8 @@ fn case(seed: u64, dir: &Path) -> Case {
         let json = dir.join(format!("{name}-{seed}.json"));
         let mut args = vec![
             "calibrate".to_string(),
+            "--frame".into(),
+            "known".into(),
             "--robot".into(),
             robot.clone(),
             "--data".into(),
@@ -154,8 +156,8 @@ fn case(seed: u64, dir: &Path) -> Case {
         let (robot, rec) = calibrate(&sub("tp"), Some(m), m);
         three_point[i] = model_error(&robot, &truth);
         validation_after[i] = rec["validation"]["after"]["rms_position"].as_f64().unwrap();
-        let notes = rec["record"]["notes"].to_string();
-        let loss = rec["record"]["diagnostics"]["three_point_orthogonality_loss_max"].as_f64();
+        let notes = rec["setup"]["notes"].to_string();
+        let loss = rec["setup"]["diagnostics"]["three_point_orthogonality_loss_max"].as_f64();
         match *m {
             "points" => {
                 assert!(notes.contains("nine measured coordinates"), "{notes}");

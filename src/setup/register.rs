@@ -149,7 +149,7 @@ pub fn registered(
         Ok((out, what)) => {
             let after = accuracy(&out, data).rms_position;
             setup.notes.push(format!(
-                "closed-form registration ({what}): RMS position of the nominal robot {:.3} mm in the robot file's \
+                "closed-form registration ({what}): RMS position of the model {:.3} mm in the robot file's \
                  frame, {:.3} mm registered; every solver starts there",
                 before * 1e3,
                 after * 1e3
