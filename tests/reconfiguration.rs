@@ -117,6 +117,9 @@ fn ga_on_the_reconfigured_mrr1_reaches_the_fitness_of_fig_7_5() {
         &d("one/validation.csv"),
         "--solver",
         "ga",
+        // Fig. 7.5 searches all 18 parameters, seen or not.
+        "--unseen",
+        "free",
         "--out",
         &d("ga.toml"),
         "--json",
