@@ -23,35 +23,63 @@ pub struct Accuracy {
     pub max_orientation: Option<f64>,
 }
 
-/// Accuracy of `robot` on `dataset`.
-pub fn accuracy(robot: &Robot, dataset: &Dataset) -> Accuracy {
+/// The error of a model on one measurement.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct MeasurementError {
+    /// Position error norms ‖p − p_m‖ (m): one for a position or pose, three for the
+    /// sphere centres of three-point data, |d − d_m| for a distance.
+    pub position: Vec<f64>,
+    /// Orientation error angle ∠(R R_mᵀ) (rad), pose data only.
+    pub orientation: Option<f64>,
+}
+
+/// The error of `robot` on every measurement of `dataset`, in order.
+pub fn errors(robot: &Robot, dataset: &Dataset) -> Vec<MeasurementError> {
     let chain = Chain::new(robot);
     let target = robot.target.as_ref().map(|t| t.points);
-    let mut position = Vec::new();
-    let mut orientation = Vec::new();
-    for m in &dataset.measurements {
-        let tip = chain.tip(&m.q);
-        match &m.observation {
-            Observation::Position(p) => position.push((tip.position - p).norm()),
-            Observation::Pose {
-                position: p,
-                rotation,
-            } => {
-                position.push((tip.position - p).norm());
-                orientation.push(rotation_angle(&(tip.rotation * rotation.transpose())));
+    dataset
+        .measurements
+        .iter()
+        .map(|m| {
+            let tip = chain.tip(&m.q);
+            match &m.observation {
+                Observation::Position(p) => MeasurementError {
+                    position: vec![(tip.position - p).norm()],
+                    orientation: None,
+                },
+                Observation::Pose {
+                    position: p,
+                    rotation,
+                } => MeasurementError {
+                    position: vec![(tip.position - p).norm()],
+                    orientation: Some(rotation_angle(&(tip.rotation * rotation.transpose()))),
+                },
+                Observation::ThreePoint(centres) => MeasurementError {
+                    position: target
+                        .iter()
+                        .flat_map(|points| {
+                            points
+                                .iter()
+                                .zip(centres)
+                                .map(|(t, c)| (tip.position + tip.rotation * t - c).norm())
+                        })
+                        .collect(),
+                    orientation: None,
+                },
+                Observation::Distance { q_b, distance } => MeasurementError {
+                    position: vec![((tip.position - chain.tip(q_b).position).norm() - distance).abs()],
+                    orientation: None,
+                },
             }
-            Observation::ThreePoint(centres) => {
-                if let Some(points) = target {
-                    for (t, c) in points.iter().zip(centres) {
-                        position.push((tip.position + tip.rotation * t - c).norm());
-                    }
-                }
-            }
-            Observation::Distance { q_b, distance } => {
-                position.push(((tip.position - chain.tip(q_b).position).norm() - distance).abs());
-            }
-        }
-    }
+        })
+        .collect()
+}
+
+/// Accuracy of `robot` on `dataset`.
+pub fn accuracy(robot: &Robot, dataset: &Dataset) -> Accuracy {
+    let errors = errors(robot, dataset);
+    let position: Vec<f64> = errors.iter().flat_map(|e| e.position.iter().copied()).collect();
+    let orientation: Vec<f64> = errors.iter().filter_map(|e| e.orientation).collect();
     let rms = |v: &[f64]| (v.iter().map(|e| e * e).sum::<f64>() / v.len().max(1) as f64).sqrt();
     let max = |v: &[f64]| v.iter().copied().fold(0.0, f64::max);
     Accuracy {

@@ -5,6 +5,7 @@ use crate::calibration_run::{calibrate_measured, calibrated_robot, today, Before
 use crate::error::CliError;
 use crate::output::Outputs;
 use crate::report::console::{self, NoiseFloor};
+use crate::report::residuals;
 use crate::setup::validation::parse_fraction;
 use crate::setup::{prepare, Holdout, Inputs, ModelSpec, Prepared, RobotSource};
 use clap::Args;
@@ -47,6 +48,10 @@ pub struct CalibrateArgs {
     /// Also write the run record as JSON here.
     #[arg(long)]
     pub json: Option<PathBuf>,
+    /// Also write the residual of every measurement as CSV here (error, normalised
+    /// residual, leverage, outlier flags; docs/statistics.md).
+    #[arg(long, value_name = "FILE")]
+    pub residuals: Option<PathBuf>,
     /// Start from the per-module corrections of this calibrated robot (modules matched
     /// by listed index, e.g. after reassembly with a new path matrix); the "before"
     /// accuracy is then that of the reassembled modules.
@@ -130,6 +135,17 @@ pub fn run(args: &CalibrateArgs) -> Result<(), CliError> {
     let noise = noise_floor(&prepared, &spec, &run);
     crate::out!("{}", console::summary(&run, noise.as_ref()));
     let mut outputs = Outputs::new();
+    if let Some(path) = &args.residuals {
+        let rows = residuals::residual_rows(
+            problem,
+            &Vector::from_column_slice(&run.record.parameters),
+            &prepared.measured,
+            prepared.validation.as_ref(),
+            prepared.validation_in_range.as_ref(),
+        );
+        crate::out!("{}", residuals::summary(&rows));
+        outputs.add(path, residuals::to_csv(&rows));
+    }
     if let Some(json) = &args.json {
         let text = serde_json::to_string_pretty(&run).map_err(|e| CliError::Output(e.to_string()))?;
         outputs.add(json, text + "\n");

@@ -12,6 +12,7 @@ pub mod console;
 pub mod history_csv;
 pub mod markdown;
 pub mod plots;
+pub mod residuals;
 pub mod runs_csv;
 
 use crate::compare::Comparison;
