@@ -25,6 +25,68 @@ pub struct BeforeAfter {
     pub after: Accuracy,
 }
 
+/// How sure the identified parameters are: the Cramér–Rao covariance
+/// Cov = σ̂² (JᵀJ)⁺ of the weighted residual at the result (the pseudo-inverse over
+/// the singular values above 1e-8·σ₁), σ̂² = ‖r‖² / (m − p) unless σ was given
+/// (then the weights already make σ = 1).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Uncertainty {
+    /// Whether σ was estimated from the residuals (else given by --sigma-pos/--sigma-rot).
+    pub sigma_estimated: bool,
+    /// σ̂ in the residual's weighted units.
+    pub sigma: f64,
+    /// The standard error of each identified parameter (m, rad), by label.
+    pub standard_errors: Vec<(String, f64)>,
+    /// Pairs of parameters whose estimates correlate with |ρ| > 0.9, most correlated first.
+    pub correlated: Vec<(String, String, f64)>,
+}
+
+/// The [`Uncertainty`] of the parameters at x; None when the Jacobian cannot be
+/// evaluated or no degree of freedom is left.
+pub fn uncertainty(problem: &CalibrationProblem, x: &Vector, sigma_given: bool) -> Option<Uncertainty> {
+    use mrrcal_solvers::problem::{Jacobian, Residuals};
+    let r = problem.residuals(x).ok()?;
+    let j = problem.jacobian(x).ok()?;
+    let (m, p) = (j.nrows(), j.ncols());
+    let sigma = if sigma_given {
+        1.0
+    } else {
+        if m <= p {
+            return None;
+        }
+        (r.norm_squared() / (m - p) as f64).sqrt()
+    };
+    let svd = j.svd(false, true);
+    let v_t = svd.v_t?;
+    let largest = svd.singular_values.max();
+    let mut cov = mrrcal_solvers::problem::Matrix::zeros(p, p);
+    for (k, s) in svd.singular_values.iter().enumerate() {
+        if *s > 1e-8 * largest {
+            let v = v_t.row(k).transpose();
+            cov += (&v * v.transpose()) / (s * s);
+        }
+    }
+    cov *= sigma * sigma;
+    let labels: Vec<String> = (0..p).map(|k| problem.layout().label(k)).collect();
+    let se: Vec<f64> = (0..p).map(|k| cov[(k, k)].max(0.0).sqrt()).collect();
+    let mut correlated = Vec::new();
+    for a in 0..p {
+        for b in a + 1..p {
+            let rho = cov[(a, b)] / (se[a] * se[b]);
+            if rho.abs() > 0.9 {
+                correlated.push((labels[a].clone(), labels[b].clone(), rho));
+            }
+        }
+    }
+    correlated.sort_by(|x, y| y.2.abs().total_cmp(&x.2.abs()));
+    Some(Uncertainty {
+        sigma_estimated: !sigma_given,
+        sigma,
+        standard_errors: labels.into_iter().zip(se).collect(),
+        correlated,
+    })
+}
+
 /// A finished calibration.
 #[derive(Debug, Clone, Serialize)]
 pub struct CalibrationRun {
@@ -42,6 +104,9 @@ pub struct CalibrationRun {
     /// identification data, when some do not (extrapolation).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub validation_in_range: Option<BeforeAfter>,
+    /// How sure the identified parameters are, when computed.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub uncertainty: Option<Uncertainty>,
     /// Whether the solver failed (diverged, numerical error, or a worse cost than at the start).
     pub failed: bool,
 }
@@ -88,6 +153,7 @@ pub fn calibrate_measured(
         data: measure(measured),
         validation: validation.map(measure),
         validation_in_range: None,
+        uncertainty: None,
         record,
         failed,
     })

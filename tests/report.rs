@@ -155,6 +155,7 @@ fn calibration(record: RunRecord, after: (f64, f64)) -> CalibrationRun {
     CalibrationRun {
         setup: None,
         validation_in_range: None,
+        uncertainty: None,
         record,
         data: BeforeAfter {
             before,

@@ -1,7 +1,9 @@
 //! `mrrcal calibrate`: identify Δg from measurements, write the calibrated robot.
 
 use crate::args::{Defaults, ModelArgs, RobotArgs};
-use crate::calibration_run::{calibrate_measured, calibrated_robot, today, BeforeAfter, CalibrationRun};
+use crate::calibration_run::{
+    calibrate_measured, calibrated_robot, today, uncertainty, BeforeAfter, CalibrationRun,
+};
 use crate::error::CliError;
 use crate::output::Outputs;
 use crate::report::console::{self, NoiseFloor};
@@ -131,7 +133,21 @@ pub fn run(args: &CalibrateArgs) -> Result<(), CliError> {
             after: accuracy(&problem.corrected_robot(&x), inside),
         });
     }
-    run.setup = Some(prepared.setup.clone());
+    run.uncertainty = uncertainty(
+        problem,
+        &Vector::from_column_slice(&run.record.parameters),
+        spec.weights.sigma_position.is_some(),
+    );
+    let mut setup = prepared.setup.clone();
+    if let Some(u) = run.uncertainty.as_ref().filter(|u| !u.correlated.is_empty()) {
+        let (a, b, rho) = &u.correlated[0];
+        setup.notes.push(format!(
+            "{} pairs of identified parameters correlate with |ρ| > 0.9 (most: {a} and {b}, ρ = {rho:.3}): the data \
+             tell their sum better than their split (standard errors in the run record)",
+            u.correlated.len()
+        ));
+    }
+    run.setup = Some(setup);
     let noise = noise_floor(&prepared, &spec, &run);
     crate::out!("{}", console::summary(&run, noise.as_ref()));
     let mut outputs = Outputs::new();
