@@ -46,8 +46,6 @@ fn self_calibrate(robot: &str, poses: usize, extra: &[&str], dir: &Path) -> Outc
     );
     let mut args = vec![
         "calibrate",
-        "--frame",
-        "known",
         "--robot",
         robot,
         "--data",
@@ -59,6 +57,10 @@ fn self_calibrate(robot: &str, poses: usize, extra: &[&str], dir: &Path) -> Outc
         "--json",
         &record,
     ];
+    if !extra.contains(&"--base-errors") {
+        // The thesis's set-up: the robot's own frame.
+        args.extend_from_slice(&["--frame", "known"]);
+    }
     args.extend_from_slice(extra);
     let stdout = ok(mrrcal(&args));
     Outcome {
