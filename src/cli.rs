@@ -3,6 +3,7 @@
 
 use crate::commands;
 use crate::error::CliError;
+use crate::output::escape_controls;
 use clap::{Args, Parser, Subcommand};
 
 /// mrrcal: kinematic calibration of modular reconfigurable robots, and a bench that
@@ -53,23 +54,77 @@ pub struct ModelArgs {
     pub w2: f64,
 }
 
-/// Parse the arguments and run; returns the exit status.
+/// Parse the arguments and run; returns the exit status. Every failure is one
+/// `error:` line on stderr (control characters escaped), an argument error at most
+/// one `hint:` line more; `--help` and `--version` go to stdout with status 0.
 pub fn main() -> i32 {
+    if std::env::args_os().len() <= 1 {
+        eprintln!("error: no command given; usage: mrrcal <COMMAND> [OPTIONS]");
+        eprintln!("hint: 'mrrcal --help' lists the commands, 'mrrcal COMMAND --help' their options");
+        return 2;
+    }
     let cli = match Cli::try_parse() {
         Ok(cli) => cli,
-        Err(e) => {
-            let code = if e.use_stderr() { 2 } else { 0 };
+        Err(e) if !e.use_stderr() => {
             let _ = e.print();
-            return code;
+            return 0;
+        }
+        Err(e) => {
+            let (error, hint) = one_line(&e.render().to_string());
+            eprintln!("{error}");
+            if let Some(hint) = hint {
+                eprintln!("{hint}");
+            }
+            return 2;
         }
     };
     match run(cli) {
         Ok(()) => 0,
         Err(e) => {
-            eprintln!("error: {e}");
+            eprintln!("error: {}", escape_controls(&e.to_string()));
             e.exit_code()
         }
     }
+}
+
+/// clap's rendered error (an `error:` line, indented details, tips, a usage block and
+/// "For more information, try '--help'.") as one `error:` line — the details joined
+/// to it — and one `hint:` line: the first tip, else the pointer to `--help`.
+fn one_line(rendered: &str) -> (String, Option<String>) {
+    let mut lines = rendered.lines().map(str::trim).filter(|l| !l.is_empty());
+    let first = lines.next().unwrap_or("error: bad arguments");
+    let mut details = Vec::new();
+    let mut tip = None;
+    let mut more = None;
+    let mut in_usage = false;
+    for line in lines {
+        if let Some(t) = line.strip_prefix("tip:") {
+            tip = tip.or(Some(t.trim().to_string()));
+        } else if line.starts_with("For more information") {
+            more = Some(line.to_string());
+        } else if line.starts_with("Usage:") {
+            in_usage = true;
+        } else if !in_usage {
+            details.push(line);
+        }
+    }
+    let mut error = escape_controls(first);
+    if !error.starts_with("error:") {
+        error = format!("error: {error}");
+    }
+    if !details.is_empty() {
+        let joint = if error.ends_with(':') { " " } else { ": " };
+        error = format!("{error}{joint}{}", escape_controls(&details.join(", ")));
+    }
+    let hint = tip.or(more).map(|h| {
+        let mut chars = h.chars();
+        let h: String = chars
+            .next()
+            .map(|c| c.to_lowercase().chain(chars).collect())
+            .unwrap_or_default();
+        format!("hint: {}", escape_controls(&h))
+    });
+    (error, hint)
 }
 
 /// Run a parsed command line.

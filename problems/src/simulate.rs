@@ -87,7 +87,8 @@ pub fn random_errors(robot: &Robot, sigma: f64, base_errors: bool, rng: &mut Cha
     errors
 }
 
-/// Joint values drawn uniformly within each variable's limits.
+/// Joint values drawn uniformly within each variable's limits, which must have a
+/// finite width ([`check_limits`]; `simulate` checks).
 pub fn random_joint_values(robot: &Robot, rng: &mut ChaCha8Rng) -> Vec<f64> {
     robot
         .variable_limits()
@@ -96,14 +97,35 @@ pub fn random_joint_values(robot: &Robot, rng: &mut ChaCha8Rng) -> Vec<f64> {
         .collect()
 }
 
+/// Every joint variable's limits are finite with a finite width, so that joint
+/// values can be drawn uniformly within them.
+pub fn check_limits(robot: &Robot) -> Result<(), String> {
+    for (i, [lo, hi]) in robot.variable_limits().iter().enumerate() {
+        if !(hi - lo).is_finite() {
+            return Err(format!(
+                "joint variable q{} has limits [{lo:e}, {hi:e}] whose width is not finite; \
+                 joint values are drawn uniformly within the limits",
+                i + 1
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// Most draws of the noise on one distance: a noisy distance is a distance, ≥ 0, so a
+/// negative draw is drawn again (the noise is the normal distribution truncated at
+/// −d); after this many draws the noise is far larger than the distance, an error.
+const MAX_DISTANCE_DRAWS: usize = 64;
+
 /// One measurement of the true chain at q (and, for distances, at a second draw).
+/// Fails only when `MAX_DISTANCE_DRAWS` noisy distances were all negative.
 pub fn measure(
     truth: &Robot,
     chain: &Chain,
     kind: MeasurementKind,
     noise: Noise,
     rng: &mut ChaCha8Rng,
-) -> Measurement {
+) -> Result<Measurement, String> {
     let q = random_joint_values(truth, rng);
     let tip = chain.tip(&q);
     let observation = match kind {
@@ -126,19 +148,52 @@ pub fn measure(
         }
         MeasurementKind::Distance => {
             let q_b = random_joint_values(truth, rng);
-            let distance = (tip.position - chain.tip(&q_b).position).norm() + gaussian(rng, noise.position);
+            let exact = (tip.position - chain.tip(&q_b).position).norm();
+            let distance = (0..MAX_DISTANCE_DRAWS)
+                .map(|_| exact + gaussian(rng, noise.position))
+                .find(|d| *d >= 0.0)
+                .ok_or_else(|| {
+                    format!(
+                        "{MAX_DISTANCE_DRAWS} noisy draws of a distance of {exact:.3e} m were all negative: \
+                         the position noise σ {:e} m is too large",
+                        noise.position
+                    )
+                })?;
             Observation::Distance { q_b, distance }
         }
     };
-    Measurement {
+    Ok(Measurement {
         line: 0,
         q,
         observation,
-    }
+    })
+}
+
+/// Whether every number of a simulated case is finite (huge σ overflow the kinematics).
+fn finite(sim: &Simulation) -> bool {
+    let all = |v: &[f64]| v.iter().all(|x| x.is_finite());
+    let errors = all(&sim.errors.base) && sim.errors.modules.iter().all(|m| all(m));
+    let measurement = |m: &Measurement| {
+        all(&m.q)
+            && match &m.observation {
+                Observation::Position(p) => all(p.as_slice()),
+                Observation::Pose { position, rotation } => {
+                    all(position.as_slice()) && all(rotation.as_slice())
+                }
+                Observation::ThreePoint(c) => c.iter().all(|p| all(p.as_slice())),
+                Observation::Distance { q_b, distance } => all(q_b) && distance.is_finite(),
+            }
+    };
+    errors
+        && [&sim.data, &sim.validation]
+            .iter()
+            .all(|d| d.measurements.iter().all(measurement))
 }
 
 /// Simulate a calibration case for `nominal`. With `errors = None` they are drawn
-/// from N(0, σ²); given errors (e.g. Table 6.3) are used as they are.
+/// from N(0, σ²); given errors (e.g. Table 6.3) are used as they are. Limits whose
+/// width is not finite, and a case with a number that is not finite (σ so large that
+/// the kinematics overflow), are errors.
 pub fn simulate(
     nominal: &Robot,
     errors: Option<ModelErrors>,
@@ -156,6 +211,7 @@ pub fn simulate(
             ));
         }
     }
+    check_limits(nominal)?;
     let mut rng = ChaCha8Rng::seed_from_u64(spec.seed);
     let errors = match errors {
         Some(e) => e,
@@ -163,19 +219,29 @@ pub fn simulate(
     };
     let truth = errors.apply(nominal);
     let chain = Chain::new(&truth);
-    let draw = |count: usize, name: &str, rng: &mut ChaCha8Rng| Dataset {
-        kind: spec.kind,
-        name: name.to_string(),
-        measurements: (0..count)
-            .map(|_| measure(&truth, &chain, spec.kind, spec.noise, rng))
-            .collect(),
+    let draw = |count: usize, name: &str, rng: &mut ChaCha8Rng| -> Result<Dataset, String> {
+        Ok(Dataset {
+            kind: spec.kind,
+            name: name.to_string(),
+            measurements: (0..count)
+                .map(|_| measure(&truth, &chain, spec.kind, spec.noise, rng))
+                .collect::<Result<_, _>>()?,
+        })
     };
-    let data = draw(spec.poses, "data.csv", &mut rng);
-    let validation = draw(spec.validation_poses, "validation.csv", &mut rng);
-    Ok(Simulation {
+    let data = draw(spec.poses, "data.csv", &mut rng)?;
+    let validation = draw(spec.validation_poses, "validation.csv", &mut rng)?;
+    let sim = Simulation {
         errors,
         truth,
         data,
         validation,
-    })
+    };
+    if !finite(&sim) {
+        return Err(format!(
+            "the simulated data are not finite: errors of σ {:e} or noise of σ {:e} m, {:e} rad \
+             overflow the kinematics",
+            spec.error_sigma, spec.noise.position, spec.noise.rotation
+        ));
+    }
+    Ok(sim)
 }

@@ -1,7 +1,7 @@
 //! `mrrcal calibrate`: identify Δg from measurements, write the calibrated robot.
 
 use crate::calibration_run::{
-    calibrate_measured, calibrated_robot, fix_unidentifiable, reassemble, today, unidentifiable_free_note,
+    calibrate_measured, calibrated_robot, fix_unidentifiable, reassemble, unidentifiable_free_note,
     unidentifiable_note, unidentifiable_parameters, BeforeAfter, CalibrationRun,
 };
 use crate::cli::ModelArgs;
@@ -321,7 +321,7 @@ pub fn run(args: &CalibrateArgs) -> Result<(), CliError> {
             args.out.display()
         )));
     }
-    let mut calibrated = calibrated_robot(&problem, &run, today());
+    let mut calibrated = calibrated_robot(&problem, &run, crate::output::today()?);
     if let Some(info) = calibrated.calibration.as_mut() {
         info.statistics.extend(from_statistics);
     }

@@ -8,7 +8,7 @@
 //! columns and the machine are reported and the rest is still identical.
 
 use crate::analysis::identifiability_of;
-use crate::calibration_run::{today, VERSION};
+use crate::calibration_run::VERSION;
 use crate::cli::ModelArgs;
 use crate::commands::{count_in, non_negative, parse_numbers, MAX_POSES, MAX_THREADS, MAX_TRIALS};
 use crate::compare::metrics::{Outcome, SuccessRule};
@@ -281,7 +281,7 @@ pub fn run_card(
     instances: &[trial::Instance],
     args: &CompareArgs,
     machine: Option<(usize, f64)>,
-) -> RunCard {
+) -> Result<RunCard, CliError> {
     let mut rows: Vec<(String, String)> = Vec::new();
     let mut put = |k: &str, v: String| rows.push((k.to_string(), v));
     let problem = &instances[0].problem;
@@ -400,14 +400,14 @@ pub fn run_card(
             format!("{}, {cores} cores, {threads} threads", cpu_model()),
         );
         put("run time", format!("{seconds:.1} s"));
-        put("date", today());
+        put("date", crate::output::today()?);
     }
     put("reproduce", format!("`{}`", reproduce_command(args)));
-    RunCard {
+    Ok(RunCard {
         title: study.name.clone(),
         description: study.description.clone(),
         rows,
-    }
+    })
 }
 
 /// Run the comparison and write the report and the files beside it.
@@ -460,7 +460,7 @@ pub fn run(args: &CompareArgs) -> Result<(), CliError> {
         &instances,
         args,
         (!args.no_timing).then_some((threads, seconds)),
-    );
+    )?;
     let report = Report {
         card: &card,
         comparison: &comparison,

@@ -18,7 +18,8 @@ pub struct FkArgs {
     pub q: String,
 }
 
-/// Print `{"position":[..],"rotation":[[..],[..],[..]]}`.
+/// Print `{"position":[..],"rotation":[[..],[..],[..]]}`; a pose that overflows is an
+/// error (JSON has no infinity, and `null` would read as "absent").
 pub fn run(args: &FkArgs) -> Result<(), CliError> {
     let robot = load_robot(&args.robot)?;
     let q = parse_numbers(&args.q, "--q")?;
@@ -40,6 +41,12 @@ pub fn run(args: &FkArgs) -> Result<(), CliError> {
         })
         .collect();
     let pose = Chain::new(&robot).tip(&q);
+    if !(pose.position.iter().all(|v| v.is_finite()) && pose.rotation.iter().all(|v| v.is_finite())) {
+        return Err(CliError::Usage(format!(
+            "--q: the tip pose of robot '{}' at these joint values is not finite (the kinematics overflow)",
+            robot.name
+        )));
+    }
     let clean = |v: f64| if v.abs() < 1e-15 { 0.0 } else { v };
     let json = serde_json::json!({
         "position": [clean(pose.position.x), clean(pose.position.y), clean(pose.position.z)],

@@ -1,10 +1,10 @@
 //! `mrrcal simulate`: a seeded calibration dataset (thesis §6 set-up).
 
-use crate::calibration_run::{today, VERSION};
+use crate::calibration_run::VERSION;
 use crate::commands::{count_in, non_negative, MAX_POSES};
 use crate::error::CliError;
 use crate::inputs::load_robot;
-use crate::output::{ensure_dir, Outputs};
+use crate::output::{display_path, today, Outputs};
 use clap::Args;
 use mrrcal_problems::builtin;
 use mrrcal_problems::io::{measurements_csv, robot_toml};
@@ -25,7 +25,7 @@ pub struct SimulateArgs {
     /// Identification poses (rows of data.csv).
     #[arg(long, default_value_t = 50)]
     pub poses: usize,
-    /// Validation poses (rows of validation.csv); default: as many as --poses.
+    /// Validation poses (rows of validation.csv, at least 1); default: as many as --poses.
     #[arg(long)]
     pub validation_poses: Option<usize>,
     /// σ of the injected errors N(0, σ²), metres and radians (thesis: 0.003).
@@ -51,8 +51,17 @@ pub struct SimulateArgs {
     pub out: PathBuf,
 }
 
-/// Write DIR/data.csv, DIR/validation.csv and DIR/truth.toml.
+/// Write DIR/data.csv, DIR/validation.csv and DIR/truth.toml, as one set; DIR is
+/// made if missing. `--validation-poses 0` is refused: the three files are one
+/// dataset, and an old validation.csv left beside new data would not match it.
 pub fn run(args: &SimulateArgs) -> Result<(), CliError> {
+    let [data_path, validation_path, truth_path] =
+        ["data.csv", "validation.csv", "truth.toml"].map(|name| args.out.join(name));
+    let mut outputs = Outputs::new();
+    outputs.input(&args.robot);
+    for path in [&data_path, &validation_path, &truth_path] {
+        outputs.output(path);
+    }
     let robot = load_robot(&args.robot)?;
     let kind = MeasurementKind::parse(&args.kind).ok_or_else(|| {
         CliError::Usage(format!(
@@ -64,7 +73,7 @@ pub fn run(args: &SimulateArgs) -> Result<(), CliError> {
     let validation_poses = count_in(
         args.validation_poses.unwrap_or(poses),
         "--validation-poses",
-        0,
+        1,
         MAX_POSES,
     )?;
     let errors = match args.errors.as_deref() {
@@ -97,6 +106,8 @@ pub fn run(args: &SimulateArgs) -> Result<(), CliError> {
         },
         seed: args.seed,
     };
+    let date = today()?;
+    outputs.check()?;
     let sim = simulate(&robot, errors, &spec).map_err(CliError::Usage)?;
     let mut truth = sim.truth.clone();
     truth.name = format!("{} (truth)", robot.name);
@@ -111,7 +122,7 @@ pub fn run(args: &SimulateArgs) -> Result<(), CliError> {
         ]
         .into_iter()
         .collect(),
-        date: today(),
+        date,
         dataset: format!(
             "simulate --robot {} --kind {} --poses {} --seed {}{}",
             args.robot,
@@ -125,21 +136,13 @@ pub fn run(args: &SimulateArgs) -> Result<(), CliError> {
         ),
         version: VERSION.into(),
     });
-    ensure_dir(&args.out)?;
-    let mut outputs = Outputs::new();
-    outputs.add(
-        args.out.join("data.csv"),
-        measurements_csv::write(&sim.data, &robot),
-    );
-    outputs.add(
-        args.out.join("validation.csv"),
-        measurements_csv::write(&sim.validation, &robot),
-    );
-    outputs.add(args.out.join("truth.toml"), robot_toml::write(&truth));
+    outputs.add(&data_path, measurements_csv::write(&sim.data, &robot));
+    outputs.add(&validation_path, measurements_csv::write(&sim.validation, &robot));
+    outputs.add(&truth_path, robot_toml::write(&truth));
     outputs.commit()?;
     crate::outln!(
         "wrote {0}/data.csv ({1} {2} measurements), {0}/validation.csv ({3}), {0}/truth.toml",
-        args.out.display(),
+        display_path(&args.out),
         spec.poses,
         kind.as_str(),
         spec.validation_poses
