@@ -184,10 +184,15 @@ impl Outputs {
                 ))
             })?;
             commit::recover(&dir);
-            let taken = lock::acquire(&d.target, &d.shown)?;
-            self.locks.push(taken);
-            self.checked = i + 1;
         }
+        // Locks are taken in one order (by path), so that of writers racing for the
+        // same set one wins and the others fail at their first lock.
+        let mut order: Vec<&Destination> = self.destinations[self.checked..].iter().collect();
+        order.sort_by(|a, b| a.target.cmp(&b.target));
+        for d in order {
+            self.locks.push(lock::acquire(&d.target, &d.shown)?);
+        }
+        self.checked = self.destinations.len();
         Ok(())
     }
 
@@ -225,4 +230,58 @@ fn same_file(a: &Path, b: &Path) -> bool {
         }
     }
     false
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Outputs;
+    use std::fs;
+
+    fn message(r: Result<(), crate::error::CliError>) -> String {
+        r.err().map(|e| e.to_string()).unwrap_or_default()
+    }
+
+    #[test]
+    fn a_replaceable_input_needs_force() {
+        let dir = tempfile::tempdir().unwrap();
+        let robot = dir.path().join("robot.toml");
+        fs::write(&robot, "old").unwrap();
+        let mut refused = Outputs::new();
+        refused.replaceable_input(&robot).output(&robot);
+        assert!(message(refused.check()).contains("give --force"));
+        drop(refused);
+        let mut forced = Outputs::new();
+        forced.replaceable_input(&robot).force(true).output(&robot);
+        forced.check().unwrap();
+        forced.add(&robot, "new");
+        forced.commit().unwrap();
+        assert_eq!(fs::read_to_string(&robot).unwrap(), "new");
+    }
+
+    #[test]
+    fn an_input_is_refused_under_another_name() {
+        let dir = tempfile::tempdir().unwrap();
+        let data = dir.path().join("data.csv");
+        fs::write(&data, "q1\n").unwrap();
+        let alias = dir.path().join("alias.csv");
+        fs::hard_link(&data, &alias).unwrap();
+        let mut outputs = Outputs::new();
+        outputs.input(&data).force(true);
+        outputs.add(&alias, "overwritten");
+        assert!(message(outputs.commit()).contains("it is an input of this command"));
+        assert_eq!(fs::read_to_string(&data).unwrap(), "q1\n");
+    }
+
+    #[test]
+    fn contents_given_twice_are_refused() {
+        let dir = tempfile::tempdir().unwrap();
+        let out = dir.path().join("o.toml");
+        let mut outputs = Outputs::new();
+        outputs.add(&out, "a");
+        outputs.add(dir.path().join(".").join("o.toml"), "b");
+        assert!(message(outputs.commit()).contains("named twice"));
+        assert!(!out.exists());
+        // Nothing is left behind: no lock, no staging file.
+        assert_eq!(fs::read_dir(dir.path()).unwrap().count(), 0);
+    }
 }
