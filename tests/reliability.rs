@@ -93,103 +93,32 @@ const WIDE_LIMITS: &str = "name = \"wide\"\n[base]\nposition = [0.0, 0.0, 0.0]\n
 const HUGE_BODY: &str = "name = \"huge\"\n[base]\nposition = [1e308, 0.0, 0.0]\n\
 [[module]]\njoint = \"revolute\"\nbody = [1e308, 0.0, 0.0]\npry = [0.0, 0.0, 0.0]\n";
 
+#[rustfmt::skip]
 #[test]
 fn bad_inputs_by_class_fail_with_one_line_and_write_nothing() {
     // argv (DIR/ is a fresh directory holding wide.toml and huge.toml), environment,
     // what the error line must say.
     let cases: &[(&[&str], &[(&str, &str)], &str)] = &[
+        // The argument parser.
         (&[], &[], "no command given"),
         (&["--bogus"], &[], "unexpected argument '--bogus'"),
-        (
-            &["calibrate"],
-            &[],
-            "required arguments were not provided: --robot",
-        ),
-        (
-            &["simulate", "--robot", "mrr1", "--poses", "x", "--out", "DIR/o"],
-            &[],
-            "invalid value 'x'",
-        ),
-        (
-            &["fk", "--robot", "mrr1", "--q", "1", "--q", "2"],
-            &[],
-            "cannot be used multiple times",
-        ),
-        (
-            &[
-                "simulate",
-                "--robot",
-                "mrr1",
-                "--error-sigma",
-                "1e308",
-                "--out",
-                "DIR/o",
-            ],
-            &[],
-            "not finite",
-        ),
-        (
-            &[
-                "simulate",
-                "--robot",
-                "mrr1",
-                "--noise-pos",
-                "1e308",
-                "--out",
-                "DIR/o",
-            ],
-            &[],
-            "not finite",
-        ),
-        (
-            &[
-                "simulate",
-                "--robot",
-                "mrr1",
-                "--validation-poses",
-                "0",
-                "--out",
-                "DIR/o",
-            ],
-            &[],
-            "--validation-poses",
-        ),
-        (
-            &["simulate", "--robot", "DIR/wide.toml", "--out", "DIR/o"],
-            &[],
-            "width is not finite",
-        ),
+        (&["calibrate"], &[], "required arguments were not provided: --robot"),
+        (&["simulate", "--robot", "mrr1", "--poses", "x", "--out", "DIR/o"], &[], "invalid value 'x'"),
+        (&["fk", "--robot", "mrr1", "--q", "1", "--q", "2"], &[], "cannot be used multiple times"),
+        // Results that would not be finite, limits that cannot be sampled.
+        (&["simulate", "--robot", "mrr1", "--error-sigma", "1e308", "--out", "DIR/o"], &[], "not finite"),
+        (&["simulate", "--robot", "mrr1", "--noise-pos", "1e308", "--out", "DIR/o"], &[], "not finite"),
+        (&["simulate", "--robot", "DIR/wide.toml", "--out", "DIR/o"], &[], "width is not finite"),
+        (&["simulate", "--robot", "DIR/wide.toml", "--out", "DIR/"], &[], "width is not finite"),
         (&["fk", "--robot", "DIR/huge.toml", "--q", "0"], &[], "not finite"),
-        (
-            &["simulate", "--robot", "mrr1", "--out", "DIR/o"],
-            &[("SOURCE_DATE_EPOCH", "yesterday")],
-            "SOURCE_DATE_EPOCH",
-        ),
-        (
-            &["simulate", "--robot", "mrr1", "--out", "DIR/o"],
-            &[("SOURCE_DATE_EPOCH", "-1")],
-            "SOURCE_DATE_EPOCH",
-        ),
-        (
-            &["simulate", "--robot", "mrr1", "--out", "DIR/o"],
-            &[("MRRCAL_FAULT", "rename")],
-            "MRRCAL_FAULT",
-        ),
-        (
-            &["fk", "--robot", "DIR/a\nb\u{1b}[2J.toml", "--q", "0"],
-            &[],
-            "a\\nb\\u{1b}[2J.toml",
-        ),
-        (
-            &["simulate", "--robot", "mrr1", "--out", "DIR/wide.toml/o"],
-            &[],
-            "is not a directory",
-        ),
-        (
-            &["simulate", "--robot", "DIR/wide.toml", "--out", "DIR/"],
-            &[],
-            "width is not finite",
-        ),
+        // Counts and the environment.
+        (&["simulate", "--robot", "mrr1", "--validation-poses", "0", "--out", "DIR/o"], &[], "--validation-poses"),
+        (&["simulate", "--robot", "mrr1", "--out", "DIR/o"], &[("SOURCE_DATE_EPOCH", "yesterday")], "SOURCE_DATE_EPOCH"),
+        (&["simulate", "--robot", "mrr1", "--out", "DIR/o"], &[("SOURCE_DATE_EPOCH", "-1")], "SOURCE_DATE_EPOCH"),
+        (&["simulate", "--robot", "mrr1", "--out", "DIR/o"], &[("MRRCAL_FAULT", "rename")], "MRRCAL_FAULT"),
+        // Paths: control characters escaped, a file where a directory should be.
+        (&["fk", "--robot", "DIR/a\nb\u{1b}[2J.toml", "--q", "0"], &[], "a\\nb\\u{1b}[2J.toml"),
+        (&["simulate", "--robot", "mrr1", "--out", "DIR/wide.toml/o"], &[], "wide.toml is not a directory"),
     ];
     for (args, env, needle) in cases {
         let dir = tempfile::tempdir().unwrap();

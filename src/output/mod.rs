@@ -169,11 +169,11 @@ impl Outputs {
                 ));
             }
             let dir = names::dir_of(&d.target);
-            if dir.exists() && !dir.is_dir() {
+            if let Some(file) = dir.ancestors().find(|a| a.exists()).filter(|a| !a.is_dir()) {
                 return refused(format!(
-                    "cannot write {}: {} exists and is not a directory",
+                    "cannot write {}: {} is not a directory",
                     display_path(&d.shown),
-                    display_path(&dir)
+                    display_path(file)
                 ));
             }
             fs::create_dir_all(&dir).map_err(|e| {
