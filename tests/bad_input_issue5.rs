@@ -164,9 +164,9 @@ fn export_urdf_refuses_unknown_robots_and_unwritable_paths() {
         &[],
     );
     fails_cleanly(
-        &["export-urdf", "mrr1", "--out", "DIR/no/such/dir/r.urdf"],
-        &["does not exist"],
-        &[],
+        &["export-urdf", "mrr1", "--out", "DIR/file/dir/r.urdf"],
+        &["DIR/file is not a directory"],
+        &[("file", "")],
     );
 }
 

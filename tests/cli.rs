@@ -428,7 +428,8 @@ fn an_output_into_a_missing_directory_fails_cleanly() {
         "--data",
         data.to_str().unwrap(),
         "--out",
-        "/no/such/dir/cal.toml",
+        dir.path().join("data.csv/sub/cal.toml").to_str().unwrap(),
     ]);
-    assert_bad_input(&o, &["/no/such/dir"]);
+    // Missing directories are made (docs/outputs.md); a file in the way is an error.
+    assert_bad_input(&o, &["data.csv is not a directory"]);
 }

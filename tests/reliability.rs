@@ -440,6 +440,38 @@ fn same_path_twice_and_input_overwrites_are_refused_before_writing() {
     }
     fs::remove_file(&link).unwrap();
     assert_eq!(snapshot(dir.path()), before);
+    // calibrate: the measurements as the run record; the nominal robot as the result.
+    let robot = dir.path().join("robot.toml");
+    fs::write(&robot, fs::read(&truth).unwrap()).unwrap();
+    let before = snapshot(dir.path());
+    let calibrate = |out: &Path, json: &Path, force: bool| {
+        let mut args = vec![
+            "calibrate",
+            "--robot",
+            robot.to_str().unwrap(),
+            "--data",
+            data.to_str().unwrap(),
+        ];
+        args.extend(["--out", out.to_str().unwrap(), "--json", json.to_str().unwrap()]);
+        if force {
+            args.push("--force");
+        }
+        run(&args, &[])
+    };
+    let elsewhere = dir.path().join("run.json");
+    let o = calibrate(&dir.path().join("cal.toml"), &data, true);
+    assert_one_line_error(&o, "it is an input of this command", "--json over --data");
+    let o = calibrate(&robot, &elsewhere, false);
+    assert_one_line_error(&o, "give --force", "--out over --robot");
+    assert!(o.stdout.is_empty(), "refused before the solve");
+    assert_eq!(snapshot(dir.path()), before);
+    let o = calibrate(&robot, &elsewhere, true);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let calibrated = fs::read_to_string(&robot).unwrap();
+    assert!(
+        calibrated.contains("[calibration]") && calibrated.contains("solver = \"lm\""),
+        "{calibrated}"
+    );
 }
 
 #[test]

@@ -48,6 +48,9 @@ pub struct CalibrateArgs {
     /// Also write the run record as JSON here.
     #[arg(long)]
     pub json: Option<PathBuf>,
+    /// Allow --out to replace the --robot file.
+    #[arg(long)]
+    pub force: bool,
     /// How three-point data is used: points (residual on the nine measured
     /// coordinates; default), kabsch (each measurement to a pose, least-squares
     /// rotation) or line-vectors (to a pose, the thesis's R_m = D_f D_o⁻¹, Eq. 3.53).
@@ -236,6 +239,19 @@ fn problem_data(data: &Dataset, robot: &Robot, method: ThreePointMethod) -> Resu
 
 /// Calibrate and write the outputs.
 pub fn run(args: &CalibrateArgs) -> Result<(), CliError> {
+    let mut outputs = Outputs::new();
+    outputs
+        .input(&args.data)
+        .replaceable_input(&args.robot)
+        .force(args.force);
+    for input in args.validation.iter().chain(&args.from) {
+        outputs.input(input);
+    }
+    outputs.output(&args.out);
+    if let Some(json) = &args.json {
+        outputs.output(json);
+    }
+    outputs.check()?;
     let given = solver_options(&args.solver, &args.options)?;
     let nominal = load_robot(&args.robot)?;
     let robot = match &args.from {
@@ -305,7 +321,6 @@ pub fn run(args: &CalibrateArgs) -> Result<(), CliError> {
     run.record.notes.splice(0..0, notes);
     run.record.diagnostics.extend(diagnostics);
     crate::out!("{}", summary(&run));
-    let mut outputs = Outputs::new();
     if let Some(json) = &args.json {
         let text = serde_json::to_string_pretty(&run).map_err(|e| CliError::Output(e.to_string()))?;
         outputs.add(json, text + "\n");
