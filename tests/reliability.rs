@@ -93,12 +93,15 @@ const WIDE_LIMITS: &str = "name = \"wide\"\n[base]\nposition = [0.0, 0.0, 0.0]\n
 const HUGE_BODY: &str = "name = \"huge\"\n[base]\nposition = [1e308, 0.0, 0.0]\n\
 [[module]]\njoint = \"revolute\"\nbody = [1e308, 0.0, 0.0]\npry = [0.0, 0.0, 0.0]\n";
 
+/// A bad command line: argv, environment, what the error line must say.
+type Case<'a> = (&'a [&'a str], &'a [(&'a str, &'a str)], &'a str);
+
 #[rustfmt::skip]
 #[test]
 fn bad_inputs_by_class_fail_with_one_line_and_write_nothing() {
     // argv (DIR/ is a fresh directory holding wide.toml and huge.toml), environment,
     // what the error line must say.
-    let cases: &[(&[&str], &[(&str, &str)], &str)] = &[
+    let cases: &[Case] = &[
         // The argument parser.
         (&[], &[], "no command given"),
         (&["--bogus"], &[], "unexpected argument '--bogus'"),
