@@ -470,6 +470,36 @@ fn same_path_twice_and_input_overwrites_are_refused_before_writing() {
     assert_eq!(snapshot(dir.path()), before);
     let o = calibrate(&robot, &elsewhere, true);
     assert!(o.status.success(), "{}", stderr(&o));
+    // compare's derived runs CSV over its measurements; analyze's JSON over its data.
+    let runs = out.join("rep-runs.csv");
+    fs::copy(&data, &runs).unwrap();
+    let (runs_s, report) = (runs.to_str().unwrap(), out.join("rep.md"));
+    let o = run(
+        &[
+            "compare",
+            "--robot",
+            "mrr1",
+            "--data",
+            runs_s,
+            "--solvers",
+            "lm",
+            "--trials",
+            "1",
+        ]
+        .into_iter()
+        .chain(["--out", report.to_str().unwrap()])
+        .collect::<Vec<_>>(),
+        &[],
+    );
+    assert_one_line_error(&o, "it is an input of this command", "compare over its data");
+    assert_eq!(fs::read(&runs).unwrap(), fs::read(&data).unwrap());
+    assert!(!report.exists());
+    let o = run(
+        &["analyze", "--robot", "mrr1", "--data", runs_s, "--json", runs_s],
+        &[],
+    );
+    assert_one_line_error(&o, "it is an input of this command", "analyze over its data");
+    assert_eq!(fs::read(&runs).unwrap(), fs::read(&data).unwrap());
     let calibrated = fs::read_to_string(&robot).unwrap();
     assert!(
         calibrated.contains("[calibration]") && calibrated.contains("solver = \"lm\""),

@@ -60,6 +60,10 @@ pub fn run(args: &AnalyzeArgs) -> Result<(), CliError> {
     if let Some(json) = &args.json {
         let text = serde_json::to_string_pretty(&report).map_err(|e| CliError::Output(e.to_string()))?;
         let mut outputs = Outputs::new();
+        outputs.input(&args.robot).input(&args.data);
+        if let Some(validation) = &args.validation {
+            outputs.input(validation);
+        }
         outputs.add(json, text + "\n");
         outputs.commit()?;
         crate::outln!("wrote {}", json.display());

@@ -470,6 +470,12 @@ pub fn run(args: &CompareArgs) -> Result<(), CliError> {
         history: args.history,
     };
     let mut outputs = Outputs::new();
+    for input in [&args.robot, &args.data, &args.validation, &args.truth]
+        .into_iter()
+        .flatten()
+    {
+        outputs.input(input);
+    }
     outputs.add(&args.out, report.markdown());
     let side = report.side_files().map_err(CliError::Output)?;
     let names: Vec<String> = side.iter().map(|(n, _)| n.clone()).collect();
