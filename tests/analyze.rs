@@ -304,7 +304,9 @@ fn bad_input_exits_2_with_an_error_line() {
             "{bad:?}: {err}"
         );
     }
-    let json = dir.path().join("no-such-dir").join("a.json");
+    // Missing directories are made (docs/outputs.md); a file in the way is an error.
+    std::fs::write(dir.path().join("a-file"), "").unwrap();
+    let json = dir.path().join("a-file").join("a.json");
     let o = mrrcal(&[
         "analyze",
         "--robot",
