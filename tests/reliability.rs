@@ -105,7 +105,7 @@ fn bad_inputs_by_class_fail_with_one_line_and_write_nothing() {
         // The argument parser.
         (&[], &[], "no command given"),
         (&["--bogus"], &[], "unexpected argument '--bogus'"),
-        (&["calibrate"], &[], "required arguments were not provided: --robot"),
+        (&["calibrate"], &[], "required arguments were not provided: --data"),
         (&["simulate", "--robot", "mrr1", "--poses", "x", "--out", "DIR/o"], &[], "invalid value 'x'"),
         (&["fk", "--robot", "mrr1", "--q", "1", "--q", "2"], &[], "cannot be used multiple times"),
         // Results that would not be finite, limits that cannot be sampled.
