@@ -68,6 +68,13 @@ pub fn run(args: &AnalyzeArgs) -> Result<(), CliError> {
     if let Some(json) = &args.json {
         let text = serde_json::to_string_pretty(&report).map_err(|e| CliError::Output(e.to_string()))?;
         let mut outputs = Outputs::new();
+        outputs.input(&args.data);
+        for input in [&args.robot.robot, &args.robot.urdf, &args.validation]
+            .into_iter()
+            .flatten()
+        {
+            outputs.input(input);
+        }
         outputs.add(json, text + "\n");
         outputs.commit()?;
         crate::outln!("wrote {}", json.display());

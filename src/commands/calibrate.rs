@@ -1,9 +1,7 @@
 //! `mrrcal calibrate`: identify Δg from measurements, write the calibrated robot.
 
 use crate::args::{Defaults, ModelArgs, RobotArgs};
-use crate::calibration_run::{
-    calibrate_measured, calibrated_robot, today, uncertainty, BeforeAfter, CalibrationRun,
-};
+use crate::calibration_run::{calibrate_measured, calibrated_robot, uncertainty, BeforeAfter, CalibrationRun};
 use crate::error::CliError;
 use crate::output::Outputs;
 use crate::report::console::{self, NoiseFloor};
@@ -50,6 +48,9 @@ pub struct CalibrateArgs {
     /// Also write the run record as JSON here.
     #[arg(long)]
     pub json: Option<PathBuf>,
+    /// Allow --out to replace the --robot file.
+    #[arg(long)]
+    pub force: bool,
     /// Also write the residual of every measurement as CSV here (error, normalised
     /// residual, leverage, outlier flags; docs/statistics.md).
     #[arg(long, value_name = "FILE")]
@@ -95,6 +96,19 @@ fn noise_floor(prepared: &Prepared, spec: &ModelSpec, run: &CalibrationRun) -> O
 
 /// Calibrate and write the outputs.
 pub fn run(args: &CalibrateArgs) -> Result<(), CliError> {
+    let mut outputs = Outputs::new();
+    outputs.input(&args.data).force(args.force);
+    for robot in args.robot.robot.iter().chain(&args.robot.urdf) {
+        outputs.replaceable_input(robot);
+    }
+    for input in args.validation.iter().chain(&args.from) {
+        outputs.input(input);
+    }
+    outputs.output(&args.out);
+    for path in args.json.iter().chain(&args.residuals) {
+        outputs.output(path);
+    }
+    outputs.check()?;
     let given = solver_options(&args.solver, &args.options)?;
     let inputs = Inputs {
         robot: args.robot.source()?,
@@ -150,7 +164,6 @@ pub fn run(args: &CalibrateArgs) -> Result<(), CliError> {
     run.setup = Some(setup);
     let noise = noise_floor(&prepared, &spec, &run);
     crate::out!("{}", console::summary(&run, noise.as_ref()));
-    let mut outputs = Outputs::new();
     if let Some(path) = &args.residuals {
         let rows = residuals::residual_rows(
             problem,
@@ -177,7 +190,7 @@ pub fn run(args: &CalibrateArgs) -> Result<(), CliError> {
             args.out.display()
         )));
     }
-    let mut calibrated = calibrated_robot(problem, &run, today());
+    let mut calibrated = calibrated_robot(problem, &run, crate::output::today()?);
     if let Some(info) = calibrated.calibration.as_mut() {
         info.statistics
             .extend(prepared.setup.diagnostics.iter().map(|(k, v)| (k.clone(), *v)));

@@ -9,7 +9,7 @@
 
 use crate::analysis::identifiability_of;
 use crate::args::{Defaults, ModelArgs, RobotArgs};
-use crate::calibration_run::{today, VERSION};
+use crate::calibration_run::VERSION;
 use crate::commands::{count_in, non_negative, parse_numbers, MAX_POSES, MAX_THREADS, MAX_TRIALS};
 use crate::compare::metrics::{Outcome, SuccessRule};
 use crate::compare::solvers::resolve;
@@ -306,7 +306,7 @@ pub fn run_card(
     instances: &[trial::Instance],
     args: &CompareArgs,
     machine: Option<(usize, f64)>,
-) -> RunCard {
+) -> Result<RunCard, CliError> {
     let mut rows: Vec<(String, String)> = Vec::new();
     let mut put = |k: &str, v: String| rows.push((k.to_string(), v));
     let problem = &instances[0].problem;
@@ -425,14 +425,14 @@ pub fn run_card(
             format!("{}, {cores} cores, {threads} threads", cpu_model()),
         );
         put("run time", format!("{seconds:.1} s"));
-        put("date", today());
+        put("date", crate::output::today()?);
     }
     put("reproduce", format!("`{}`", reproduce_command(args)));
-    RunCard {
+    Ok(RunCard {
         title: study.name.clone(),
         description: study.description.clone(),
         rows,
-    }
+    })
 }
 
 /// Run the comparison and write the report and the files beside it.
@@ -485,7 +485,7 @@ pub fn run(args: &CompareArgs) -> Result<(), CliError> {
         &instances,
         args,
         (!args.no_timing).then_some((threads, seconds)),
-    );
+    )?;
     let report = Report {
         card: &card,
         comparison: &comparison,
@@ -495,6 +495,18 @@ pub fn run(args: &CompareArgs) -> Result<(), CliError> {
         history: args.history,
     };
     let mut outputs = Outputs::new();
+    for input in [
+        &args.robot.robot,
+        &args.robot.urdf,
+        &args.data,
+        &args.validation,
+        &args.truth,
+    ]
+    .into_iter()
+    .flatten()
+    {
+        outputs.input(input);
+    }
     outputs.add(&args.out, report.markdown());
     let side = report.side_files().map_err(CliError::Output)?;
     let names: Vec<String> = side.iter().map(|(n, _)| n.clone()).collect();
