@@ -85,6 +85,15 @@ impl Evaluation {
 
 /// Evaluate and print (and write the JSON).
 pub fn run(args: &EvaluateArgs) -> Result<(), CliError> {
+    let mut outputs = Outputs::new();
+    outputs.input(&args.data);
+    for robot in args.robot.robot.iter().chain(&args.robot.urdf) {
+        outputs.input(robot);
+    }
+    if let Some(json) = &args.json {
+        outputs.output(json);
+    }
+    outputs.check()?;
     let mut spec = args.model.spec(Defaults::MEASURED)?;
     if spec.preset != ModelPreset::Full && spec.preset != ModelPreset::Registration || !spec.free.is_empty() {
         return Err(CliError::Usage(
@@ -138,7 +147,6 @@ pub fn run(args: &EvaluateArgs) -> Result<(), CliError> {
     crate::out!("{}", evaluation.text());
     if let Some(json) = &args.json {
         let text = serde_json::to_string_pretty(&evaluation).map_err(|e| CliError::Output(e.to_string()))?;
-        let mut outputs = Outputs::new();
         outputs.add(json, text + "\n");
         outputs.commit()?;
         crate::outln!("wrote {}", json.display());
