@@ -148,6 +148,7 @@ fn ga_with_thesis_defaults_reaches_the_fitness_limit_on_the_single_configuration
                 position: tip.position,
                 rotation: tip.rotation,
             },
+            sigma: None,
         }],
     };
     let layout = ParameterLayout::new(3, false, &[]).unwrap();

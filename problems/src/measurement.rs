@@ -47,7 +47,7 @@ pub enum Observation {
     Pose {
         /// Position.
         position: Vector3<f64>,
-        /// Rotation (orthonormal within 1e-6).
+        /// Rotation (orthonormal: read matrices are projected onto SO(3)).
         rotation: Matrix3<f64>,
     },
     /// Target sphere centres (m), in the order of the robot's `[target] points`.
@@ -70,6 +70,9 @@ pub struct Measurement {
     pub q: Vec<f64>,
     /// What was observed.
     pub observation: Observation,
+    /// Standard deviation σ of the measured position (m), from the file's weight
+    /// column (`--weight-column`); `None`: the dataset's common σ applies.
+    pub sigma: Option<f64>,
 }
 
 /// A set of measurements of one kind.

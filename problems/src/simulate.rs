@@ -134,6 +134,7 @@ pub fn measure(
         line: 0,
         q,
         observation,
+        sigma: None,
     }
 }
 

@@ -214,6 +214,7 @@ pub fn to_pose_dataset(data: &Dataset, target: &Target, fit: RotationFit) -> Res
                 position: fitted.pose.position,
                 rotation: fitted.pose.rotation,
             },
+            sigma: m.sigma,
         });
     }
     let count = losses.len().max(1) as f64;
@@ -332,6 +333,7 @@ mod tests {
                 line: 2,
                 q: vec![0.1, 0.2],
                 observation: Observation::ThreePoint(m),
+                sigma: None,
             }],
         };
         let c = to_pose_dataset(&data, &t, RotationFit::LineVectors).unwrap();

@@ -513,18 +513,13 @@ proptest! {
                 Some(extra)
             }
         };
-        let result = check_csv(&csv_text(&header, &rows))?;
-        if what == 1 && kind == MeasurementKind::Pose && name == "r11" {
-            // Without r11 the file is a position file with extra columns.
-            prop_assert_eq!(result.map(|d| d.kind), Ok(MeasurementKind::Position));
-        } else {
-            let e = result.expect_err("a bad header was read");
-            prop_assert_eq!(e.line, Some(1), "{}", e);
-            if let Some(field) = expected_field {
-                prop_assert_eq!(e.field, Some(field));
-            } else if let Some(field) = &e.field {
-                prop_assert_eq!(field, &name);
-            }
+        // (A kind with a column missing is an error naming it, not another kind.)
+        let e = check_csv(&csv_text(&header, &rows))?.expect_err("a bad header was read");
+        prop_assert_eq!(e.line, Some(1), "{}", e);
+        if let Some(field) = expected_field {
+            prop_assert_eq!(e.field, Some(field));
+        } else if let Some(field) = &e.field {
+            prop_assert_eq!(field, &name);
         }
     }
 
