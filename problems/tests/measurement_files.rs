@@ -10,7 +10,7 @@ use mrrcal_problems::io::measurements_csv::{
     decode, parse, read, AngleUnit, LengthUnit, ReadOptions, RotationFormat,
 };
 use mrrcal_problems::joint::JointType;
-use mrrcal_problems::measurement::{MeasurementKind, Observation};
+use mrrcal_problems::measurement::{Measurement, MeasurementKind, Observation};
 use mrrcal_problems::robot::{Base, Module, ModuleNames, Robot};
 use nalgebra::{Matrix3, Vector3};
 use std::f64::consts::PI;
@@ -495,7 +495,38 @@ fn millimetres_scale_slides_positions_body_and_weights() {
         Observation::Position(Vector3::new(1.2345, -0.02, 0.30025))
     );
     assert_eq!(m.sigma, Some(0.0005));
-    assert!(!result.assumed.iter().any(|a| a.contains("lengths")));
+    assert!(!result.assumed.iter().any(|a| a.contains("lengths in")));
+    assert!(
+        result
+            .assumed
+            .iter()
+            .any(|a| a.starts_with("weight column pose_std_mm in millimetres")),
+        "{:?}",
+        result.assumed
+    );
+    // Metres with the spread in mm (the motion-capture shape): --weight-unit.
+    let metres: Vec<Vec<String>> = Q
+        .iter()
+        .map(|q| {
+            q.iter()
+                .chain(&[1.2345, -0.02, 0.30025, 0.5])
+                .map(f64::to_string)
+                .collect()
+        })
+        .collect();
+    let options = ReadOptions {
+        weight_column: Some("pose_std_mm".into()),
+        weight_unit: Some(LengthUnit::Millimetres),
+        ..opts()
+    };
+    let result = read(&csv(&header, &metres), "m.csv", &robot(), &options).unwrap();
+    assert_eq!(
+        result.dataset.measurements[4],
+        Measurement {
+            q: Q[4].to_vec(),
+            ..m.clone()
+        }
+    );
     // Read as metres, the slides are out of range in most rows and fit as mm.
     let e = read(&csv(&header, &rows), "m.csv", &robot(), &opts()).unwrap_err();
     assert!(

@@ -403,7 +403,7 @@ impl Layout {
         };
         let sigma = match self.weight {
             Some(u) => {
-                let sigma = values[u] * metres;
+                let sigma = values[u] * self.weight_metres;
                 if sigma <= 0.0 {
                     return Err(InputError::at(
                         name,

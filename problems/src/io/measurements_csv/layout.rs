@@ -67,6 +67,8 @@ pub(super) struct Layout {
     pub(super) lengths_assumed: bool,
     /// Metres per file length unit.
     pub(super) metres: f64,
+    /// Metres per unit of the weight column.
+    pub(super) weight_metres: f64,
     pub(super) measured: Measured,
     /// The rotation columns as messages name them (`r11..r33`).
     pub(super) rotation_label: String,
@@ -325,6 +327,13 @@ impl Layout {
         if options.lengths.is_none() {
             assumed.push("lengths in metres (SPEC §3); --lengths mm to change".to_string());
         }
+        let weight_unit = options.weight_unit.unwrap_or(lengths);
+        if let (Some(column), None) = (&options.weight_column, options.weight_unit) {
+            assumed.push(format!(
+                "weight column {column} in {}, the unit of --lengths; --weight-unit to change",
+                weight_unit.word()
+            ));
+        }
         Ok(Layout {
             kind,
             used,
@@ -335,6 +344,7 @@ impl Layout {
             lengths,
             lengths_assumed: options.lengths.is_none(),
             metres: lengths.to_metres(),
+            weight_metres: weight_unit.to_metres(),
             measured,
             rotation_label,
             body_columns,

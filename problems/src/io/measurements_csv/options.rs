@@ -224,6 +224,9 @@ pub struct ReadOptions {
     /// note) instead of refusing the file.
     pub skip_incomplete: bool,
     /// `--weight-column NAME`: the standard deviation σ of each row's measured
-    /// position (in the file's length unit).
+    /// position.
     pub weight_column: Option<String>,
+    /// `--weight-unit`: the unit of the weight column; `None` = that of `lengths`
+    /// (tracker exports often give positions in metres and their spread in mm).
+    pub weight_unit: Option<LengthUnit>,
 }
