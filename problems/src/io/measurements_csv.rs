@@ -275,16 +275,11 @@ impl Layout {
         line: usize,
     ) -> Result<Fields<'_>, InputError> {
         let body = self.body_range();
-        let body_empty = body
-            .clone()
-            .filter(|&u| record[self.used[u].1].is_empty())
-            .count();
+        let empty = |u: &usize| record[self.used[*u].1].is_empty();
+        let body_empty = body.clone().filter(empty).count();
         let body_present = body_empty == 0;
-        if body_empty > 0 && body_empty < body.len() {
-            let first = body.clone().find(|&u| record[self.used[u].1].is_empty());
-            return Ok(Fields::Incomplete(
-                &self.used[first.expect("an empty body field")].0,
-            ));
+        if let Some(first) = body.clone().find(empty).filter(|_| body_empty < body.len()) {
+            return Ok(Fields::Incomplete(&self.used[first].0));
         }
         for (u, ((column, index), value)) in self.used.iter().zip(values.iter_mut()).enumerate() {
             let text = &record[*index];

@@ -76,7 +76,7 @@ pub(super) fn joint_ranges(
         let margin = RANGE_MARGIN + RANGE_MARGIN_FRACTION * (hi - lo);
         !continuous[i] && (v < lo - margin || v > hi + margin)
     };
-    let n = readings.len();
+    let n = dataset.measurements.len();
     let column = |r: &Reading, i: usize| format!("{}{}", r.column, layout.joints[i]);
     for kind in [VariableKind::Angle, VariableKind::Length] {
         let vars: Vec<usize> = (0..kinds.len()).filter(|&i| kinds[i] == kind).collect();
@@ -84,23 +84,27 @@ pub(super) fn joint_ranges(
             continue;
         }
         let unit = Unit::of(kind, layout);
-        let first_out = |factor: f64| {
-            readings.iter().find_map(|r| {
-                vars.iter()
-                    .find(|&&i| out_of_range(i, r.q[i] * factor))
-                    .map(|&i| (r, i))
-            })
-        };
-        let rows_out = |factor: f64| {
+        // The first variable out of range of each reading out of range, and the rows
+        // (not readings: a distance row has two) with a value out of range.
+        let out = |factor: f64| -> Vec<(&Reading, usize)> {
             readings
                 .iter()
-                .filter(|r| vars.iter().any(|&i| out_of_range(i, r.q[i] * factor)))
-                .count()
+                .filter_map(|r| {
+                    vars.iter()
+                        .find(|&&i| out_of_range(i, r.q[i] * factor))
+                        .map(|&i| (r, i))
+                })
+                .collect()
         };
-        let (now, other) = (rows_out(1.0), rows_out(unit.to_other));
+        let rows_out = |out: &[(&Reading, usize)]| {
+            let mut lines: Vec<usize> = out.iter().map(|(r, _)| r.line).collect();
+            lines.dedup();
+            lines.len()
+        };
+        let out_now = out(1.0);
+        let (now, other) = (rows_out(&out_now), rows_out(&out(unit.to_other)));
         let mut verdict = None;
-        if 2 * now > n && 10 * other <= n {
-            let (r, i) = first_out(1.0).expect("a row out of range");
+        if let Some(&(r, i)) = out_now.first().filter(|_| 2 * now > n && 10 * other <= n) {
             verdict = Some((
                 r.line,
                 column(r, i),
@@ -138,13 +142,11 @@ pub(super) fn joint_ranges(
         }
     }
     let mut outside = Vec::new();
-    let mut rows = 0;
+    let mut lines = Vec::new();
     for r in &readings {
-        let mut any = false;
         for (i, &v) in r.q.iter().enumerate() {
             if out_of_range(i, v) {
-                any = true;
-                if outside.len() < 5 {
+                if lines.len() < 5 {
                     let f = Unit::of(kinds[i], layout).per_file_unit;
                     let [lo, hi] = limits[i];
                     outside.push(format!(
@@ -156,10 +158,13 @@ pub(super) fn joint_ranges(
                         hi / f
                     ));
                 }
+                lines.push(r.line);
             }
         }
-        rows += usize::from(any);
     }
+    let values = lines.len();
+    lines.dedup();
+    let rows = lines.len();
     Ok(if rows == 0 {
         Vec::new()
     } else {
@@ -168,7 +173,11 @@ pub(super) fn joint_ranges(
             RANGE_MARGIN_FRACTION * 100.0,
             plural(rows),
             outside.join("; "),
-            if rows > outside.len() { ", …" } else { "" }
+            if values > outside.len() {
+                format!(" and {} more", values - outside.len())
+            } else {
+                String::new()
+            }
         )]
     })
 }
