@@ -337,7 +337,7 @@ impl Layout {
             rotation(format, values)
                 .map(|r| {
                     if r.projected_from > 0.0 {
-                        projected = Some(r.projected_from);
+                        projected = Some(projected.unwrap_or(0.0f64).max(r.projected_from));
                     }
                     r.matrix
                 })
