@@ -153,6 +153,8 @@ fn record(
 fn calibration(record: RunRecord, after: (f64, f64)) -> CalibrationRun {
     let before = accuracy(1e-2, 1e-2);
     CalibrationRun {
+        setup: None,
+        validation_in_range: None,
         record,
         data: BeforeAfter {
             before,
