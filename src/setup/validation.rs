@@ -169,6 +169,7 @@ mod tests {
                     line: i + 2,
                     q: q.to_vec(),
                     observation: Observation::Position(Vector3::zeros()),
+                    sigma: None,
                 })
                 .collect(),
         }
