@@ -166,6 +166,7 @@ pub fn measure(
         line: 0,
         q,
         observation,
+        sigma: None,
     })
 }
 
