@@ -121,6 +121,7 @@ pub fn calibrated_robot(problem: &CalibrationProblem, run: &CalibrationRun, date
         date,
         dataset: problem.dataset().name.clone(),
         version: VERSION.to_string(),
+        frame: None,
     });
     robot
 }

@@ -34,6 +34,8 @@ pub enum Command {
     ImportUrdf(commands::urdf::ImportUrdfArgs),
     /// Write a (calibrated) robot as URDF.
     ExportUrdf(commands::urdf::ExportUrdfArgs),
+    /// Write the joint zero offsets of a calibrated robot by joint name (YAML).
+    ExportOffsets(commands::urdf::ExportOffsetsArgs),
 }
 
 /// Options shared by commands that build a calibration problem.
@@ -83,5 +85,6 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
         Command::Solvers(args) => commands::solvers::run(&args),
         Command::ImportUrdf(args) => commands::urdf::import(&args),
         Command::ExportUrdf(args) => commands::urdf::export(&args),
+        Command::ExportOffsets(args) => commands::urdf::export_offsets(&args),
     }
 }

@@ -35,6 +35,8 @@ pub struct Module {
     /// Mass properties of the links the module moves with its joint (for the gravity
     /// torques of the compliance model), if known.
     pub inertial: Option<Inertial>,
+    /// The joint's effort and velocity limits (URDF `<limit effort velocity>`), if known.
+    pub drive: Option<Drive>,
 }
 
 impl Default for Module {
@@ -48,6 +50,7 @@ impl Default for Module {
             continuous: false,
             names: ModuleNames::default(),
             inertial: None,
+            drive: None,
         }
     }
 }
@@ -71,6 +74,16 @@ pub struct Inertial {
     pub mass: f64,
     /// Centre of mass in the module's frame after its joint (m).
     pub com: Vector3<f64>,
+}
+
+/// A joint's effort and velocity limits, as URDF `<limit>` gives them (SPEC §2
+/// `effort`, `velocity`); kept so that an exported URDF carries the real ones.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Drive {
+    /// Maximum effort (N·m for revolute, N for prismatic joints).
+    pub effort: f64,
+    /// Maximum velocity (rad/s or m/s).
+    pub velocity: f64,
 }
 
 impl Module {
@@ -110,6 +123,19 @@ pub struct CalibrationInfo {
     pub dataset: String,
     /// mrrcal version.
     pub version: String,
+    /// The measured transform "measurement frame → base link", when the base errors
+    /// were those of the measurement frame (a tracker's, not part of the robot).
+    pub frame: Option<FrameTransform>,
+}
+
+/// A rigid transform given like the base: position (m) and PRY orientation (rad),
+/// `x ↦ R_pry(orientation)·x + position`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FrameTransform {
+    /// Position (m).
+    pub position: Vector3<f64>,
+    /// PRY orientation (rad).
+    pub orientation: Vector3<f64>,
 }
 
 /// A modular robot.

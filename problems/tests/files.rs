@@ -39,6 +39,7 @@ fn a_calibrated_robot_round_trips_through_toml() {
             date: "2026-12-13".into(),
             dataset: "data.csv".into(),
             version: "0.1.0".into(),
+            frame: None,
         });
         let text = robot_toml::write(&robot);
         let back = robot_toml::parse(&text, "written.toml").unwrap();

@@ -92,6 +92,7 @@ fn valid_tomls() -> &'static [String] {
             date: "2026-12-13".into(),
             dataset: "data.csv".into(),
             version: "0.1.0".into(),
+            frame: None,
         });
         [builtin::mrr1(), builtin::mrr1_reconfigured(), calibrated]
             .iter()

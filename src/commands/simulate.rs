@@ -124,6 +124,7 @@ pub fn run(args: &SimulateArgs) -> Result<(), CliError> {
                 .unwrap_or_default()
         ),
         version: VERSION.into(),
+        frame: None,
     });
     ensure_dir(&args.out)?;
     let mut outputs = Outputs::new();

@@ -1,12 +1,14 @@
-//! `mrrcal import-urdf` and `mrrcal export-urdf`: a URDF chain as the six-parameter
-//! model, and a (calibrated) robot as URDF. The conventions are those of
-//! `mrrcal_problems::urdf`.
+//! `mrrcal import-urdf`, `mrrcal export-urdf` and `mrrcal export-offsets`: a URDF chain
+//! as the six-parameter model, a (calibrated) robot as URDF (standalone, or the
+//! original file with its chain's origins patched), and joint zero offsets by joint
+//! name. The conventions are those of `mrrcal_problems::urdf` (docs/urdf.md).
 
 use crate::error::CliError;
 use crate::inputs::{load_robot, read_text};
 use crate::output::Outputs;
 use clap::Args;
 use mrrcal_problems::io::robot_toml;
+use mrrcal_problems::joint::VariableKind;
 use mrrcal_problems::urdf;
 use std::path::PathBuf;
 
@@ -18,7 +20,7 @@ pub struct ImportUrdfArgs {
     /// Link the chain starts at (the base frame); default: the URDF's root link.
     #[arg(long, value_name = "LINK")]
     pub base: Option<String>,
-    /// Link the chain ends at (the tip frame); default: the URDF's only leaf link.
+    /// Link the chain ends at (the tip frame); default: the only leaf link reached through movable joints.
     #[arg(long, value_name = "LINK")]
     pub tip: Option<String>,
     /// Robot TOML to write.
@@ -31,17 +33,48 @@ pub struct ImportUrdfArgs {
 pub struct ExportUrdfArgs {
     /// Robot: built-in name or TOML file (e.g. a calibrated robot).
     pub robot: String,
+    /// The URDF the robot was imported from: write it with only the chain's origins changed.
+    #[arg(long, value_name = "FILE")]
+    pub urdf: Option<String>,
+    /// With --urdf: the chain's base link (default: the first module's parent link).
+    #[arg(long, value_name = "LINK", requires = "urdf")]
+    pub base: Option<String>,
+    /// With --urdf: the chain's tip link (default: the tool module's child link).
+    #[arg(long, value_name = "LINK", requires = "urdf")]
+    pub tip: Option<String>,
+    /// Compose the calibrated measurement frame ([calibration] frame) before the base.
+    #[arg(long)]
+    pub include_frame: bool,
     /// URDF file to write.
     #[arg(long)]
     pub out: PathBuf,
 }
 
-/// Import the chain from --base to --tip and write it as robot TOML.
+/// Arguments of `export-offsets`.
+#[derive(Args, Debug)]
+pub struct ExportOffsetsArgs {
+    /// Calibrated robot TOML.
+    pub robot: String,
+    /// YAML file to write.
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+/// A limit for the table: degrees for angles, metres for slides.
+fn show_limit(v: f64, kind: VariableKind) -> String {
+    match kind {
+        VariableKind::Angle => format!("{:.6}", v.to_degrees()).trim_end_matches('0').trim_end_matches('.').to_string(),
+        VariableKind::Length => format!("{v}"),
+    }
+}
+
+/// Import the chain from --base to --tip, write it as robot TOML and print its table.
 pub fn import(args: &ImportUrdfArgs) -> Result<(), CliError> {
     let text = read_text(&args.urdf)?;
-    let robot = urdf::import(&text, &args.urdf, args.base.as_deref(), args.tip.as_deref())?;
+    let imported = urdf::import(&text, &args.urdf, args.base.as_deref(), args.tip.as_deref())?;
+    let robot = &imported.robot;
     let mut outputs = Outputs::new();
-    outputs.add(&args.out, robot_toml::write(&robot));
+    outputs.add(&args.out, robot_toml::write(robot));
     outputs.commit()?;
     let joints = robot.num_joint_variables();
     crate::outln!(
@@ -51,20 +84,88 @@ pub fn import(args: &ImportUrdfArgs) -> Result<(), CliError> {
         joints,
         joints
     );
+    let offsets = robot.joint_offsets();
+    crate::outln!("module  q    URDF joint                type        limits              folded fixed joints");
+    for (k, m) in robot.modules.iter().enumerate() {
+        let kinds = m.joint.variables();
+        let q = if kinds.is_empty() { "-".to_string() } else { format!("q{}", offsets[k] + 1) };
+        let kind = if m.continuous { "continuous" } else { m.joint.as_str() };
+        let limits = if m.continuous || kinds.is_empty() {
+            "-".to_string()
+        } else {
+            let unit = if kinds[0] == VariableKind::Angle { "°" } else { " m" };
+            m.limits
+                .iter()
+                .zip(kinds)
+                .map(|([lo, hi], kind)| format!("[{}, {}]{unit}", show_limit(*lo, *kind), show_limit(*hi, *kind)))
+                .collect::<Vec<_>>()
+                .join(" ")
+        };
+        let folded = imported
+            .folded
+            .iter()
+            .find(|(i, _)| *i == k)
+            .map(|(_, names)| names.join(", "))
+            .unwrap_or_else(|| "-".into());
+        crate::outln!(
+            "m{:<6} {:<4} {:<25} {:<11} {:<19} {}",
+            k + 1,
+            q,
+            m.names.name.as_deref().unwrap_or("-"),
+            kind,
+            limits,
+            folded
+        );
+    }
+    for note in &imported.notes {
+        crate::outln!("note: {note}");
+    }
     Ok(())
 }
 
-/// Write a robot as URDF.
+/// Write a robot as URDF: standalone, or the original file patched.
 pub fn export(args: &ExportUrdfArgs) -> Result<(), CliError> {
     let robot = load_robot(&args.robot)?;
     let mut outputs = Outputs::new();
-    outputs.add(&args.out, urdf::export(&robot));
+    match &args.urdf {
+        Some(original) => {
+            let text = read_text(original)?;
+            let patched = urdf::patch(
+                &text,
+                original,
+                &robot,
+                args.base.as_deref(),
+                args.tip.as_deref(),
+                args.include_frame,
+            )?;
+            outputs.add(&args.out, patched.text);
+            outputs.commit()?;
+            crate::outln!("wrote {}: {original} with the calibrated origins", args.out.display());
+            for note in &patched.notes {
+                crate::outln!("note: {note}");
+            }
+        }
+        None => {
+            outputs.add(&args.out, urdf::export(&robot, args.include_frame));
+            outputs.commit()?;
+            let note = if robot.reconfiguration.is_some() {
+                " (joints in chain order, as the path matrix assembles them)"
+            } else {
+                ""
+            };
+            crate::outln!("wrote {}{note}", args.out.display());
+        }
+    }
+    Ok(())
+}
+
+/// Write the joint zero offsets of a calibrated robot as YAML.
+pub fn export_offsets(args: &ExportOffsetsArgs) -> Result<(), CliError> {
+    let robot = load_robot(&args.robot)?;
+    let yaml = urdf::joint_offsets(&robot, &args.robot)?;
+    let mut outputs = Outputs::new();
+    outputs.add(&args.out, yaml);
     outputs.commit()?;
-    let note = if robot.reconfiguration.is_some() {
-        " (joints in chain order, as the path matrix assembles them)"
-    } else {
-        ""
-    };
-    crate::outln!("wrote {}: base_link to tip{note}", args.out.display());
+    crate::outln!("wrote {}", args.out.display());
     Ok(())
 }

@@ -5,7 +5,7 @@ use super::InputError;
 use crate::io::measurements_csv::collinear;
 use crate::joint::{JointType, VariableKind};
 use crate::reconfiguration::PathMatrix;
-use crate::robot::{Base, CalibrationInfo, Module, Robot, Target};
+use crate::robot::{Base, CalibrationInfo, Drive, FrameTransform, Inertial, Module, ModuleNames, Robot, Target};
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -38,6 +38,14 @@ struct ModuleFile {
     body: Spanned<Vec<f64>>,
     pry: Option<Spanned<Vec<f64>>>,
     limits: Option<Spanned<Vec<Vec<f64>>>>,
+    name: Option<Spanned<String>>,
+    parent: Option<String>,
+    child: Option<String>,
+    continuous: Option<Spanned<bool>>,
+    mass: Option<Spanned<f64>>,
+    com: Option<Spanned<Vec<f64>>>,
+    effort: Option<Spanned<f64>>,
+    velocity: Option<Spanned<f64>>,
 }
 
 #[derive(Deserialize)]
@@ -52,9 +60,17 @@ struct ReconfigurationFile {
     path_matrix: Spanned<Vec<Vec<i64>>>,
 }
 
-#[derive(Deserialize, Serialize, Default)]
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct FrameFile {
+    position: Spanned<Vec<f64>>,
+    orientation: Option<Spanned<Vec<f64>>>,
+}
+
+#[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 struct CalibrationFile {
+    frame: Option<FrameFile>,
     #[serde(default)]
     solver: String,
     #[serde(default)]
@@ -142,6 +158,7 @@ pub fn parse(text: &str, file: &str) -> Result<Robot, InputError> {
         orientation: check.degrees(&parsed.base.orientation, "base.orientation")?,
     };
     let mut modules = Vec::with_capacity(parsed.module.len());
+    let mut names = BTreeMap::new();
     for (i, spanned) in parsed.module.iter().enumerate() {
         let m = spanned.get_ref();
         let joint = *m.joint.get_ref();
@@ -183,12 +200,72 @@ pub fn parse(text: &str, file: &str) -> Result<Robot, InputError> {
                 out
             }
         };
+        let continuous = match &m.continuous {
+            Some(c) if *c.get_ref() && joint != JointType::Revolute => {
+                return Err(check.error(
+                    c.span(),
+                    &field("continuous"),
+                    format!("only a revolute joint can be continuous, not a {} joint", joint.as_str()),
+                ))
+            }
+            Some(c) => *c.get_ref(),
+            None => false,
+        };
+        let positive = |v: &Option<Spanned<f64>>, f: &str| -> Result<Option<f64>, InputError> {
+            match v {
+                Some(x) if !(x.get_ref().is_finite() && *x.get_ref() >= 0.0) => Err(check.error(
+                    x.span(),
+                    &field(f),
+                    format!("{} is not a finite number >= 0", x.get_ref()),
+                )),
+                Some(x) => Ok(Some(*x.get_ref())),
+                None => Ok(None),
+            }
+        };
+        let inertial = match (positive(&m.mass, "mass")?, &m.com) {
+            (Some(mass), com) => Some(Inertial {
+                mass,
+                com: match com {
+                    Some(c) => Vector3::from(check.finite(c, &field("com"))?),
+                    None => Vector3::zeros(),
+                },
+            }),
+            (None, Some(c)) => return Err(check.error(c.span(), &field("com"), "com without mass")),
+            (None, None) => None,
+        };
+        let drive = match (positive(&m.effort, "effort")?, positive(&m.velocity, "velocity")?) {
+            (Some(effort), Some(velocity)) => Some(Drive { effort, velocity }),
+            (None, None) => None,
+            _ => {
+                return Err(check.error(
+                    spanned.span(),
+                    &field(if m.effort.is_some() { "velocity" } else { "effort" }),
+                    "effort and velocity go together: one is missing",
+                ))
+            }
+        };
+        if let Some(name) = &m.name {
+            if let Some(before) = names.insert(name.get_ref().clone(), i + 1) {
+                return Err(check.error(
+                    name.span(),
+                    &field("name"),
+                    format!("module name '{}' is also module {before}'s: names are unique", name.get_ref()),
+                ));
+            }
+        }
         modules.push(Module {
             joint,
             body,
             pry,
             limits,
-            ..Default::default()
+            continuous,
+            names: ModuleNames {
+                name: m.name.as_ref().map(|n| n.get_ref().clone()),
+                parent: m.parent.clone(),
+                child: m.child.clone(),
+            },
+            inertial,
+            drive,
         });
     }
     let target = match &parsed.target {
@@ -228,14 +305,24 @@ pub fn parse(text: &str, file: &str) -> Result<Robot, InputError> {
             })?,
         ),
     };
-    let calibration = parsed.calibration.map(|c| CalibrationInfo {
-        solver: c.solver,
-        identified: c.identified,
-        statistics: c.statistics,
-        date: c.date,
-        dataset: c.dataset,
-        version: c.version,
-    });
+    let calibration = match parsed.calibration {
+        None => None,
+        Some(c) => Some(CalibrationInfo {
+            frame: match &c.frame {
+                None => None,
+                Some(f) => Some(FrameTransform {
+                    position: Vector3::from(check.finite(&f.position, "calibration.frame.position")?),
+                    orientation: check.degrees(&f.orientation, "calibration.frame.orientation")?,
+                }),
+            },
+            solver: c.solver,
+            identified: c.identified,
+            statistics: c.statistics,
+            date: c.date,
+            dataset: c.dataset,
+            version: c.version,
+        }),
+    };
     Ok(Robot {
         name: parsed.name.unwrap_or_else(|| "robot".into()),
         base,
@@ -250,13 +337,25 @@ pub fn parse(text: &str, file: &str) -> Result<Robot, InputError> {
 struct RobotOut<'a> {
     name: &'a str,
     base: BaseOut,
-    module: Vec<ModuleOut>,
+    module: Vec<ModuleOut<'a>>,
     #[serde(skip_serializing_if = "Option::is_none")]
     target: Option<TargetOut>,
     #[serde(skip_serializing_if = "Option::is_none")]
     reconfiguration: Option<ReconfigurationOut>,
     #[serde(skip_serializing_if = "Option::is_none")]
-    calibration: Option<CalibrationFile>,
+    calibration: Option<CalibrationOut>,
+}
+
+#[derive(Serialize)]
+struct CalibrationOut {
+    solver: String,
+    date: String,
+    dataset: String,
+    version: String,
+    identified: BTreeMap<String, f64>,
+    statistics: BTreeMap<String, f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    frame: Option<BaseOut>,
 }
 
 #[derive(Serialize)]
@@ -266,11 +365,28 @@ struct BaseOut {
 }
 
 #[derive(Serialize)]
-struct ModuleOut {
+struct ModuleOut<'a> {
+    #[serde(skip_serializing_if = "Option::is_none")]
+    name: Option<&'a str>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    parent: Option<&'a str>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    child: Option<&'a str>,
     joint: JointType,
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    continuous: bool,
     body: [f64; 3],
     pry: [f64; 3],
-    limits: Vec<[f64; 2]>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    limits: Option<Vec<[f64; 2]>>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    effort: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    velocity: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    mass: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    com: Option<[f64; 3]>,
 }
 
 #[derive(Serialize)]
@@ -287,6 +403,19 @@ fn to_degrees(v: &Vector3<f64>) -> [f64; 3] {
     [v.x.to_degrees(), v.y.to_degrees(), v.z.to_degrees()]
 }
 
+/// A limit angle (rad) in degrees as written: rounded to 12 significant digits when
+/// that reads back to within 1e-15 (relative) of the radians, so that π is 180 and
+/// not 180.00000000000003; the exact conversion otherwise.
+fn limit_degrees(rad: f64) -> f64 {
+    let exact = rad.to_degrees();
+    let rounded: f64 = format!("{exact:.11e}").parse().unwrap_or(exact);
+    if (rounded.to_radians() - rad).abs() <= 1e-15 * rad.abs() {
+        rounded
+    } else {
+        exact
+    }
+}
+
 /// Write a robot as TOML (angles in degrees), `[calibration]` included when present.
 pub fn write(robot: &Robot) -> String {
     let out = RobotOut {
@@ -299,18 +428,28 @@ pub fn write(robot: &Robot) -> String {
             .modules
             .iter()
             .map(|m| ModuleOut {
+                name: m.names.name.as_deref(),
+                parent: m.names.parent.as_deref(),
+                child: m.names.child.as_deref(),
                 joint: m.joint,
+                continuous: m.continuous,
                 body: m.body.into(),
                 pry: to_degrees(&m.pry),
-                limits: m
-                    .limits
-                    .iter()
-                    .zip(m.joint.variables())
-                    .map(|([lo, hi], kind)| match kind {
-                        VariableKind::Angle => [lo.to_degrees(), hi.to_degrees()],
-                        VariableKind::Length => [*lo, *hi],
-                    })
-                    .collect(),
+                // A continuous joint's sampling range is implied when it is the default.
+                limits: (!m.continuous || m.limits != Module::default_limits(m.joint)).then(|| {
+                    m.limits
+                        .iter()
+                        .zip(m.joint.variables())
+                        .map(|([lo, hi], kind)| match kind {
+                            VariableKind::Angle => [limit_degrees(*lo), limit_degrees(*hi)],
+                            VariableKind::Length => [*lo, *hi],
+                        })
+                        .collect()
+                }),
+                effort: m.drive.map(|d| d.effort),
+                velocity: m.drive.map(|d| d.velocity),
+                mass: m.inertial.map(|i| i.mass),
+                com: m.inertial.map(|i| i.com.into()),
             })
             .collect(),
         target: robot.target.as_ref().map(|t| TargetOut {
@@ -319,7 +458,11 @@ pub fn write(robot: &Robot) -> String {
         reconfiguration: robot.reconfiguration.as_ref().map(|p| ReconfigurationOut {
             path_matrix: p.rows().to_vec(),
         }),
-        calibration: robot.calibration.as_ref().map(|c| CalibrationFile {
+        calibration: robot.calibration.as_ref().map(|c| CalibrationOut {
+            frame: c.frame.map(|f| BaseOut {
+                position: f.position.into(),
+                orientation: to_degrees(&f.orientation),
+            }),
             solver: c.solver.clone(),
             date: c.date.clone(),
             dataset: c.dataset.clone(),
