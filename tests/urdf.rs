@@ -70,9 +70,10 @@ fn joints(urdf: &str) -> Vec<UrdfJoint> {
                 xyz: get(origin, "xyz", "0 0 0"),
                 rpy: get(origin, "rpy", "0 0 0"),
                 axis: get(tag(block, "axis"), "xyz", "1 0 0"),
-                limits: limit.map(|l| {
-                    let v = |a| attribute(l, a).unwrap().parse::<f64>().unwrap();
-                    [v("lower"), v("upper")]
+                // A continuous joint's <limit> has only effort and velocity.
+                limits: limit.and_then(|l| {
+                    let v = |a| attribute(l, a).map(|v| v.parse::<f64>().unwrap());
+                    Some([v("lower")?, v("upper")?])
                 }),
             }
         })
@@ -222,14 +223,17 @@ fn imported_ur5_like_chains_have_the_urdf_forward_kinematics() {
     let ee = import_and_compare("ur5_like.urdf", "base_link", "ee_link", dir.path());
     import_and_compare("ur5_like.urdf", "shoulder_link", "wrist_2_link", dir.path());
     let robot = robot_file(&full);
-    // Six joints. tool0's z axis is the last joint's axis: no rotation is left after
-    // the last module, so no trailing module.
+    // Six joints and the tool module, also where tool0's z axis is the last joint's
+    // axis (no rotation is left after the last module) ...
     assert_eq!(robot.num_joint_variables(), 6);
-    assert_eq!(robot.modules.len(), 6);
-    // ee_link is turned about the last axis' normal: a trailing fixed module carries it.
+    assert_eq!(robot.modules.len(), 7);
+    // ... and where ee_link is turned about the last axis' normal.
     let with_tool = robot_file(&ee);
     assert_eq!(with_tool.modules.len(), 7);
-    assert_eq!(with_tool.modules[6].joint.as_str(), "fixed");
+    for r in [&robot, &with_tool] {
+        assert_eq!(r.modules[6].joint.as_str(), "fixed");
+        assert_eq!(r.modules[6].names.name.as_deref(), Some("tool"));
+    }
     // Limits carry over in radians (degrees in the file); continuous gets ±180°.
     assert!(
         (robot.modules[1].limits[0][0] + 3.05).abs() < 1e-12

@@ -85,7 +85,7 @@ pub fn import(args: &ImportUrdfArgs) -> Result<(), CliError> {
         joints
     );
     let offsets = robot.joint_offsets();
-    crate::outln!("module  q    URDF joint                type        limits              folded fixed joints");
+    crate::outln!("module  q    URDF joint                type        limits                      folded fixed joints");
     for (k, m) in robot.modules.iter().enumerate() {
         let kinds = m.joint.variables();
         let q = if kinds.is_empty() { "-".to_string() } else { format!("q{}", offsets[k] + 1) };
@@ -108,7 +108,7 @@ pub fn import(args: &ImportUrdfArgs) -> Result<(), CliError> {
             .map(|(_, names)| names.join(", "))
             .unwrap_or_else(|| "-".into());
         crate::outln!(
-            "m{:<6} {:<4} {:<25} {:<11} {:<19} {}",
+            "m{:<6} {:<4} {:<25} {:<11} {:<27} {}",
             k + 1,
             q,
             m.names.name.as_deref().unwrap_or("-"),
