@@ -95,6 +95,20 @@ fn chain(urdf: &str, base: &str, tip: &str) -> Vec<UrdfJoint> {
     out
 }
 
+/// The root link and the only leaf link of a URDF that is one chain.
+fn root_and_leaf(urdf: &str) -> (String, String) {
+    let js = joints(urdf);
+    let root = js
+        .iter()
+        .find(|j| !js.iter().any(|k| k.child == j.parent))
+        .unwrap();
+    let leaf = js
+        .iter()
+        .find(|j| !js.iter().any(|k| k.parent == j.child))
+        .unwrap();
+    (root.parent.clone(), leaf.child.clone())
+}
+
 fn moving(chain: &[UrdfJoint]) -> Vec<&UrdfJoint> {
     chain.iter().filter(|j| j.kind != "fixed").collect()
 }
@@ -336,18 +350,11 @@ fn export_equals_mrrcal_fk_and_import_round_trips() {
         let urdf_path = path(&format!("r{n}.urdf"));
         let back = path(&format!("r{n}.toml"));
         ok(mrrcal(&["export-urdf", robot, "--out", &urdf_path]));
-        ok(mrrcal(&[
-            "import-urdf",
-            &urdf_path,
-            "--base",
-            "base_link",
-            "--tip",
-            "tip",
-            "--out",
-            &back,
-        ]));
+        // The exported chain's root and only leaf are the defaults.
+        ok(mrrcal(&["import-urdf", &urdf_path, "--out", &back]));
         let urdf = std::fs::read_to_string(&urdf_path).unwrap();
-        let c = chain(&urdf, "base_link", "tip");
+        let (root, leaf) = root_and_leaf(&urdf);
+        let c = chain(&urdf, &root, &leaf);
         let angles: Vec<bool> = moving(&c).iter().map(|j| j.kind != "prismatic").collect();
         for trial in 0..8 {
             let q = random_q(&c, &mut rng);

@@ -63,7 +63,10 @@ pub struct ExportOffsetsArgs {
 /// A limit for the table: degrees for angles, metres for slides.
 fn show_limit(v: f64, kind: VariableKind) -> String {
     match kind {
-        VariableKind::Angle => format!("{:.6}", v.to_degrees()).trim_end_matches('0').trim_end_matches('.').to_string(),
+        VariableKind::Angle => format!("{:.6}", v.to_degrees())
+            .trim_end_matches('0')
+            .trim_end_matches('.')
+            .to_string(),
         VariableKind::Length => format!("{v}"),
     }
 }
@@ -85,19 +88,35 @@ pub fn import(args: &ImportUrdfArgs) -> Result<(), CliError> {
         joints
     );
     let offsets = robot.joint_offsets();
-    crate::outln!("module  q    URDF joint                type        limits                      folded fixed joints");
+    crate::outln!(
+        "module  q    URDF joint                type        limits                      folded fixed joints"
+    );
     for (k, m) in robot.modules.iter().enumerate() {
         let kinds = m.joint.variables();
-        let q = if kinds.is_empty() { "-".to_string() } else { format!("q{}", offsets[k] + 1) };
-        let kind = if m.continuous { "continuous" } else { m.joint.as_str() };
+        let q = if kinds.is_empty() {
+            "-".to_string()
+        } else {
+            format!("q{}", offsets[k] + 1)
+        };
+        let kind = if m.continuous {
+            "continuous"
+        } else {
+            m.joint.as_str()
+        };
         let limits = if m.continuous || kinds.is_empty() {
             "-".to_string()
         } else {
-            let unit = if kinds[0] == VariableKind::Angle { "°" } else { " m" };
+            let unit = if kinds[0] == VariableKind::Angle {
+                "°"
+            } else {
+                " m"
+            };
             m.limits
                 .iter()
                 .zip(kinds)
-                .map(|([lo, hi], kind)| format!("[{}, {}]{unit}", show_limit(*lo, *kind), show_limit(*hi, *kind)))
+                .map(|([lo, hi], kind)| {
+                    format!("[{}, {}]{unit}", show_limit(*lo, *kind), show_limit(*hi, *kind))
+                })
                 .collect::<Vec<_>>()
                 .join(" ")
         };
@@ -140,7 +159,10 @@ pub fn export(args: &ExportUrdfArgs) -> Result<(), CliError> {
             )?;
             outputs.add(&args.out, patched.text);
             outputs.commit()?;
-            crate::outln!("wrote {}: {original} with the calibrated origins", args.out.display());
+            crate::outln!(
+                "wrote {}: {original} with the calibrated origins",
+                args.out.display()
+            );
             for note in &patched.notes {
                 crate::outln!("note: {note}");
             }

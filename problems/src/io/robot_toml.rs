@@ -5,7 +5,9 @@ use super::InputError;
 use crate::io::measurements_csv::collinear;
 use crate::joint::{JointType, VariableKind};
 use crate::reconfiguration::PathMatrix;
-use crate::robot::{Base, CalibrationInfo, Drive, FrameTransform, Inertial, Module, ModuleNames, Robot, Target};
+use crate::robot::{
+    Base, CalibrationInfo, Drive, FrameTransform, Inertial, Module, ModuleNames, Robot, Target,
+};
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -205,7 +207,10 @@ pub fn parse(text: &str, file: &str) -> Result<Robot, InputError> {
                 return Err(check.error(
                     c.span(),
                     &field("continuous"),
-                    format!("only a revolute joint can be continuous, not a {} joint", joint.as_str()),
+                    format!(
+                        "only a revolute joint can be continuous, not a {} joint",
+                        joint.as_str()
+                    ),
                 ))
             }
             Some(c) => *c.get_ref(),
@@ -249,7 +254,10 @@ pub fn parse(text: &str, file: &str) -> Result<Robot, InputError> {
                 return Err(check.error(
                     name.span(),
                     &field("name"),
-                    format!("module name '{}' is also module {before}'s: names are unique", name.get_ref()),
+                    format!(
+                        "module name '{}' is also module {before}'s: names are unique",
+                        name.get_ref()
+                    ),
                 ));
             }
         }

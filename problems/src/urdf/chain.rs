@@ -26,7 +26,9 @@ fn unrepresentable(j: &Joint) -> Option<String> {
                 if kind == "floating" { 6 } else { 3 }
             ),
             "" => "the joint has no type=\"…\"".to_string(),
-            other => format!("type '{other}' is not a URDF joint type (revolute, continuous, prismatic, fixed)"),
+            other => {
+                format!("type '{other}' is not a URDF joint type (revolute, continuous, prismatic, fixed)")
+            }
         });
     }
     j.mimic.as_ref().map(|m| {
@@ -89,7 +91,11 @@ pub(crate) fn walk(d: &Description, base: Option<&str>, tip: Option<&str>) -> Re
             b.to_string()
         }
         None => {
-            let roots: Vec<&str> = links.keys().copied().filter(|l| !parent_joint.contains_key(l)).collect();
+            let roots: Vec<&str> = links
+                .keys()
+                .copied()
+                .filter(|l| !parent_joint.contains_key(l))
+                .collect();
             match roots.as_slice() {
                 [only] => {
                     notes.push(format!("base: the root link '{only}'"));
@@ -158,15 +164,27 @@ pub(crate) fn walk(d: &Description, base: Option<&str>, tip: Option<&str>) -> Re
     for &j in &joints {
         let joint = &d.joints[j];
         if let Some(why) = unrepresentable(joint) {
-            let field = if joint.mimic.is_some() && joint.kind.movable() { "mimic" } else { "type" };
+            let field = if joint.mimic.is_some() && joint.kind.movable() {
+                "mimic"
+            } else {
+                "type"
+            };
             return Err(d.error(
                 joint.at,
                 &format!("joint '{}'.{field}", joint.name),
-                format!("joint '{}' is in the chain from '{base}' to '{tip}': {why}", joint.name),
+                format!(
+                    "joint '{}' is in the chain from '{base}' to '{tip}': {why}",
+                    joint.name
+                ),
             ));
         }
     }
-    Ok(Walk { base, tip, joints, notes })
+    Ok(Walk {
+        base,
+        tip,
+        joints,
+        notes,
+    })
 }
 
 /// Leaf links below `base` whose path from it has a movable joint and only joints a

@@ -53,8 +53,10 @@ impl Names {
 /// Write `robot` as URDF, chain order. Joints and links keep the names the modules
 /// carry (`name`, `child`; the first module's `parent` is the base link); modules
 /// without names get `mK_joint` and `mK_link` (K as listed), the base link
-/// `base_link`, and the final link `tip` (or `mrrcal_tip` if taken) carries the last
-/// body vector. Continuous joints are written `continuous`; effort and velocity are
+/// `base_link`. A trailing fixed module (the tool of an imported chain) is one fixed
+/// joint whose origin includes its body vector, to its child link (`tip` when it
+/// has none); otherwise a fixed joint `tip_joint` to link `tip` carries the last body
+/// vector (`mrrcal_tip…` when those names are taken). Continuous joints are written `continuous`; effort and velocity are
 /// the module's own ([`crate::robot::Module::drive`]) or [`PLACEHOLDER_DRIVE`]. With
 /// `include_frame`, the calibrated measurement frame (`[calibration] frame`) is
 /// composed before the base: the URDF's base link is then the measurement frame.
@@ -94,12 +96,15 @@ pub fn export(robot: &Robot, include_frame: bool) -> String {
     let mut links = Names(BTreeSet::new());
     let mut joints = Names(BTreeSet::new());
     let first = chain.links.first().map(|l| &robot.modules[l.module]);
-    let mut parent = links.take(
-        first.and_then(|m| m.names.parent.as_deref()),
-        "base_link".into(),
-    );
+    let mut parent = links.take(first.and_then(|m| m.names.parent.as_deref()), "base_link".into());
     out.push_str(&format!("  <link name=\"{}\"/>\n", xml_escape(&parent)));
-    let mut joint = |out: &mut String, name: &str, kind: &str, origin: &Rigid, axis: &str, limit: Option<([f64; 2], Drive)>, child: &str| {
+    let mut joint = |out: &mut String,
+                     name: &str,
+                     kind: &str,
+                     origin: &Rigid,
+                     axis: &str,
+                     limit: Option<([f64; 2], Drive)>,
+                     child: &str| {
         let (xyz, rpy) = origin_values(origin);
         out.push_str(&format!("  <link name=\"{}\"/>\n", xml_escape(child)));
         out.push_str(&format!(
@@ -119,11 +124,7 @@ pub fn export(robot: &Robot, include_frame: bool) -> String {
             let range = if kind == "continuous" {
                 String::new()
             } else {
-                format!(
-                    "lower=\"{}\" upper=\"{}\" ",
-                    format_number(lo),
-                    format_number(hi)
-                )
+                format!("lower=\"{}\" upper=\"{}\" ", format_number(lo), format_number(hi))
             };
             out.push_str(&format!(
                 "    <limit {range}effort=\"{}\" velocity=\"{}\"/>\n",
@@ -134,12 +135,28 @@ pub fn export(robot: &Robot, include_frame: bool) -> String {
         out.push_str("  </joint>\n");
         parent = child.to_string();
     };
-    for link in &chain.links {
+    let final_link = chain.links.len().saturating_sub(1);
+    let mut tip_written = false;
+    for (position, link) in chain.links.iter().enumerate() {
         let module = &robot.modules[link.module];
         let k = link.module + 1;
-        let origin = offset.then(&Rigid::rotation(link.static_rotation));
+        let mut origin = offset.then(&Rigid::rotation(link.static_rotation));
+        // A trailing fixed module (the tool) is one fixed joint to the tip, its body
+        // vector included.
+        let tip_module = position == final_link && link.joint == JointType::Fixed;
+        if tip_module {
+            origin = origin.then(&Rigid {
+                r: Matrix3::identity(),
+                t: link.body,
+            });
+            tip_written = true;
+        }
         let identity = Rigid::identity();
-        let revolute = if module.continuous { "continuous" } else { "revolute" };
+        let revolute = if module.continuous {
+            "continuous"
+        } else {
+            "revolute"
+        };
         let parts: &[(&str, &str, &str)] = match link.joint {
             JointType::Revolute => &[("", revolute, "0 0 1")],
             JointType::Prismatic => &[("", "prismatic", "0 0 1")],
@@ -156,7 +173,9 @@ pub fn export(robot: &Robot, include_frame: bool) -> String {
         let drive = module.drive.unwrap_or(PLACEHOLDER_DRIVE);
         for (i, (suffix, kind, axis)) in parts.iter().enumerate() {
             let last = i + 1 == parts.len();
-            let child = if last {
+            let child = if tip_module {
+                links.take(module.names.child.as_deref().or(Some("tip")), "mrrcal_tip".into())
+            } else if last {
                 links.take(module.names.child.as_deref(), format!("m{k}_link"))
             } else {
                 links.take(None, format!("m{k}_link{suffix}"))
@@ -164,7 +183,10 @@ pub fn export(robot: &Robot, include_frame: bool) -> String {
             let name = if parts.len() == 1 {
                 joints.take(Some(&base_name), format!("m{k}_joint"))
             } else {
-                joints.take(Some(&format!("{base_name}{suffix}")), format!("m{k}_joint{suffix}"))
+                joints.take(
+                    Some(&format!("{base_name}{suffix}")),
+                    format!("m{k}_joint{suffix}"),
+                )
             };
             let limit = module.limits.get(i).map(|range| (*range, drive));
             joint(
@@ -182,9 +204,11 @@ pub fn export(robot: &Robot, include_frame: bool) -> String {
             t: link.body,
         };
     }
-    let tip = links.take(Some("tip"), "mrrcal_tip".into());
-    let tip_joint = joints.take(Some("tip_joint"), "mrrcal_tip_joint".into());
-    joint(&mut out, &tip_joint, "fixed", &offset, "", None, &tip);
+    if !tip_written {
+        let tip = links.take(Some("tip"), "mrrcal_tip".into());
+        let tip_joint = joints.take(Some("tip_joint"), "mrrcal_tip_joint".into());
+        joint(&mut out, &tip_joint, "fixed", &offset, "", None, &tip);
+    }
     out.push_str("</robot>\n");
     out
 }

@@ -40,7 +40,9 @@ fn significant_digits(text: &str) -> usize {
 
 /// A value rounded to `digits` significant digits.
 fn round_to(v: f64, digits: usize) -> f64 {
-    format!("{:.*e}", digits.saturating_sub(1), v).parse().unwrap_or(v)
+    format!("{:.*e}", digits.saturating_sub(1), v)
+        .parse()
+        .unwrap_or(v)
 }
 
 /// Radians of a limit written as `text` (value `rad`), taken as exact degrees when the
@@ -63,18 +65,30 @@ fn exact_limit(rad: f64, text: &str) -> f64 {
 }
 
 /// The module limits of a movable joint (radians, metres), checked.
-fn limits(d: &Description, j: &Joint, joint: JointType, notes: &mut Vec<String>) -> Result<Vec<[f64; 2]>, InputError> {
+fn limits(
+    d: &Description,
+    j: &Joint,
+    joint: JointType,
+    notes: &mut Vec<String>,
+) -> Result<Vec<[f64; 2]>, InputError> {
     let default = || Module::default_limits(joint);
     if j.kind == Kind::Continuous {
         return Ok(default());
     }
-    let Some(Limit { lower, upper, text, .. }) = &j.limit else {
+    let Some(Limit {
+        lower, upper, text, ..
+    }) = &j.limit
+    else {
         notes.push(format!("joint '{}' has no <limit>: default range", j.name));
         return Ok(default());
     };
     let field = format!("joint '{}'.limit", j.name);
     if !(upper - lower).is_finite() {
-        return Err(d.error(j.at, &field, format!("the range [{lower}, {upper}] has no finite width")));
+        return Err(d.error(
+            j.at,
+            &field,
+            format!("the range [{lower}, {upper}] has no finite width"),
+        ));
     }
     if joint == JointType::Revolute {
         for v in [lower, upper] {
@@ -84,7 +98,10 @@ fn limits(d: &Description, j: &Joint, joint: JointType, notes: &mut Vec<String>)
         }
     }
     if lower >= upper {
-        notes.push(format!("joint '{}' has an empty range [{lower}, {upper}]: default range", j.name));
+        notes.push(format!(
+            "joint '{}' has an empty range [{lower}, {upper}]: default range",
+            j.name
+        ));
         return Ok(default());
     }
     Ok(vec![if joint == JointType::Revolute {
@@ -97,8 +114,11 @@ fn limits(d: &Description, j: &Joint, joint: JointType, notes: &mut Vec<String>)
 /// Mass and centre of mass (in the frame of `link`) of `link` and the links rigidly
 /// attached to it by fixed joints (any branch).
 fn carried(d: &Description, link: &str, children: &BTreeMap<&str, Vec<usize>>) -> (f64, Vector3<f64>) {
-    let inertial: BTreeMap<&str, (f64, [f64; 3])> =
-        d.links.iter().filter_map(|l| l.inertial.map(|i| (l.name.as_str(), i))).collect();
+    let inertial: BTreeMap<&str, (f64, [f64; 3])> = d
+        .links
+        .iter()
+        .filter_map(|l| l.inertial.map(|i| (l.name.as_str(), i)))
+        .collect();
     let (mut mass, mut moment) = (0.0, Vector3::zeros());
     let mut stack = vec![(link, Rigid::identity())];
     let mut visited = 0;
@@ -118,7 +138,14 @@ fn carried(d: &Description, link: &str, children: &BTreeMap<&str, Vec<usize>>) -
             }
         }
     }
-    (mass, if mass > 0.0 { moment / mass } else { Vector3::zeros() })
+    (
+        mass,
+        if mass > 0.0 {
+            moment / mass
+        } else {
+            Vector3::zeros()
+        },
+    )
 }
 
 /// The modules of the chain `walk` of `d`.
@@ -177,9 +204,9 @@ pub(crate) fn fold(d: &Description, walk: &Walk) -> Result<(Imported, Layout), I
     let tail_rotation = align[n - 1].transpose() * tail.r;
     let mut turns = Vec::with_capacity(n + 1);
     turns.push(quarter_turn_for(&(origin(0).r * axis(0))));
-    for k in 0..n {
+    for (k, a) in align.iter().enumerate() {
         let next = if k + 1 < n {
-            align[k].transpose() * origin(k + 1).r * axis(k + 1)
+            a.transpose() * origin(k + 1).r * axis(k + 1)
         } else {
             tail_rotation.column(2).into_owned()
         };
@@ -218,7 +245,12 @@ pub(crate) fn fold(d: &Description, walk: &Walk) -> Result<(Imported, Layout), I
             continuous: j.kind == Kind::Continuous,
             names: ModuleNames {
                 name: Some(j.name.clone()),
-                parent: Some(j.parent.clone()),
+                // The link the module's transform starts from (folded joints included).
+                parent: Some(if k == 0 {
+                    walk.base.clone()
+                } else {
+                    joint_of(k - 1).child.clone()
+                }),
                 child: Some(j.child.clone()),
             },
             inertial: (mass > 0.0).then(|| Inertial {
@@ -226,7 +258,9 @@ pub(crate) fn fold(d: &Description, walk: &Walk) -> Result<(Imported, Layout), I
                 com: after[k].transpose() * com,
             }),
             drive: j.limit.as_ref().and_then(|l| match (l.effort, l.velocity) {
-                (Some(effort), Some(velocity)) if effort > 0.0 && velocity > 0.0 => Some(Drive { effort, velocity }),
+                (Some(effort), Some(velocity)) if effort > 0.0 && velocity > 0.0 => {
+                    Some(Drive { effort, velocity })
+                }
                 _ => None,
             }),
         });
@@ -243,8 +277,11 @@ pub(crate) fn fold(d: &Description, walk: &Walk) -> Result<(Imported, Layout), I
         },
         ..Default::default()
     });
-    let folded: Vec<(usize, Vec<String>)> =
-        folded.into_iter().enumerate().filter(|(_, f)| !f.is_empty()).collect();
+    let folded: Vec<(usize, Vec<String>)> = folded
+        .into_iter()
+        .enumerate()
+        .filter(|(_, f)| !f.is_empty())
+        .collect();
     for (k, names) in &folded {
         let module = k + 1;
         let on = if *k < n {
@@ -260,7 +297,11 @@ pub(crate) fn fold(d: &Description, walk: &Walk) -> Result<(Imported, Layout), I
     }
     notes.extend(d.skipped_note());
     let robot = Robot {
-        name: if d.name.is_empty() { "robot".into() } else { d.name.clone() },
+        name: if d.name.is_empty() {
+            "robot".into()
+        } else {
+            d.name.clone()
+        },
         base: Base {
             position: base_position,
             orientation: pry(&turns[0]),
@@ -272,7 +313,13 @@ pub(crate) fn fold(d: &Description, walk: &Walk) -> Result<(Imported, Layout), I
     };
     let last = moving[n - 1].0;
     let layout = Layout {
-        tail: walk.joints.iter().copied().skip_while(|&i| i != last).skip(1).collect(),
+        tail: walk
+            .joints
+            .iter()
+            .copied()
+            .skip_while(|&i| i != last)
+            .skip(1)
+            .collect(),
         moving,
         after,
     };

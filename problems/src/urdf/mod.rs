@@ -47,8 +47,9 @@
 //! joint without `<limit>` or with an empty range, and continuous joints, sample the
 //! default range. Effort and velocity limits are kept ([`crate::robot::Drive`]).
 //!
-//! Names: each module is named after its URDF joint, with its parent and child
-//! links; the tool module is named `tool` (parent: the last moving joint's child,
+//! Names: each module is named after its URDF joint, with its parent link (where
+//! its transform starts: the previous module's child, or the base link for the
+//! first) and its child link; the tool module is named `tool` (parent: the last moving joint's child,
 //! child: the tip). The fixed joints folded into module k's transform are those
 //! between joint k−1 and joint k (listed with module k in [`Imported::folded`]); the
 //! tool module folds those after the last moving joint.
@@ -68,7 +69,6 @@
 //! joints about/along z, y, x with zero-length links between them (same joint
 //! variables in the same order); a fixed joint to link `tip` carries the last body
 //! vector.
-
 
 mod chain;
 mod export;
@@ -229,3 +229,186 @@ fn tidy_angles(v: Vector3<f64>) -> Vector3<f64> {
     v.map(tidy_angle)
 }
 
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::builtin;
+    use crate::kinematics::Chain;
+
+    #[test]
+    fn rpy_is_fixed_axis_xyz_and_inverts_everywhere_including_gimbal_lock() {
+        for rpy in [
+            [0.3, -0.2, 1.1],
+            [2.9, 1.2, -3.0],
+            [0.4, std::f64::consts::FRAC_PI_2, -0.7],
+            [0.0, -std::f64::consts::FRAC_PI_2, 0.2],
+        ] {
+            let r = rpy_matrix(&rpy);
+            // Fixed axes X, Y, Z: roll about x first, then pitch about the fixed y, then yaw about fixed z.
+            assert!((r - rot_z(rpy[2]) * rot_y(rpy[1]) * rot_x(rpy[0])).norm() < 1e-15);
+            assert!((rpy_matrix(&rpy_from_matrix(&r)) - r).norm() < 1e-14, "{rpy:?}");
+        }
+    }
+
+    #[test]
+    fn z_onto_maps_z_onto_the_axis() {
+        for a in [
+            Vector3::x(),
+            Vector3::y(),
+            -Vector3::z(),
+            Vector3::z(),
+            Vector3::new(0.3, -0.5, 0.2).normalize(),
+        ] {
+            let r = z_onto(&a);
+            assert!(
+                (r * Vector3::z() - a).norm() < 1e-15 && (r.determinant() - 1.0).abs() < 1e-14,
+                "{a}"
+            );
+        }
+    }
+
+    /// A two-link URDF with `joint` as the joint element's body.
+    fn two_links(joint: &str) -> String {
+        format!(
+            "<robot name=\"r\">\n  <link name=\"a\"/>\n  <link name=\"b\"/>\n  <joint name=\"j\" type=\"revolute\">\n{joint}\n    <parent link=\"a\"/>\n    <child link=\"b\"/>\n  </joint>\n</robot>\n"
+        )
+    }
+
+    #[test]
+    fn bad_values_are_errors_at_their_element() {
+        assert!(import(&two_links("    <origin xyz=\"0 0 1\"/>"), "x.urdf", None, None).is_ok());
+        for bad in ["0 0 abc", "0 0", "1,2,3", "0 0 inf"] {
+            let e = import(
+                &two_links(&format!("    <origin xyz=\"{bad}\"/>")),
+                "x.urdf",
+                None,
+                None,
+            )
+            .unwrap_err();
+            assert_eq!(
+                (e.line, e.field.as_deref()),
+                (Some(5), Some("joint 'j'.origin.xyz")),
+                "{e}"
+            );
+        }
+        let e = import(
+            &two_links("    <limit lower=\"-1e308\" upper=\"1e308\"/>"),
+            "x.urdf",
+            None,
+            None,
+        )
+        .unwrap_err();
+        assert!(e.message.contains("no finite width"), "{e}");
+        let e = import(
+            &two_links("    <limit lower=\"0\" upper=\"1e308\"/>"),
+            "x.urdf",
+            None,
+            None,
+        )
+        .unwrap_err();
+        assert!(e.message.contains("not a finite angle in degrees"), "{e}");
+        let e = import(&two_links("    <axis xyz=\"0 0 0\"/>"), "x.urdf", None, None).unwrap_err();
+        assert_eq!(
+            (e.line, e.field.as_deref()),
+            (Some(4), Some("joint 'j'.axis")),
+            "{e}"
+        );
+        let e = import("<robot>\n  <link name=\"a\">\n</robot>\n", "x.urdf", None, None).unwrap_err();
+        assert_eq!(e.line, Some(3), "{e}");
+        assert!(e.message.starts_with("malformed URDF"), "{e}");
+    }
+
+    #[test]
+    fn xacro_files_are_recognised_and_located() {
+        for (text, line) in [
+            (
+                "<robot xmlns:xacro=\"http://www.ros.org/wiki/xacro\" name=\"r\">\n</robot>",
+                1,
+            ),
+            (
+                "<robot name=\"r\">\n  <link name=\"${prefix}base\"/>\n</robot>",
+                2,
+            ),
+            (
+                "<robot name=\"r\">\n\n  <xacro:include filename=\"$(find pkg)/a.xacro\"/>\n</robot>",
+                3,
+            ),
+        ] {
+            let e = import(text, "r.urdf.xacro", None, None).unwrap_err();
+            assert_eq!(e.line, Some(line), "{e}");
+            assert!(
+                e.message
+                    .starts_with("is a xacro file: expand it first (xacro r.urdf.xacro > robot.urdf)"),
+                "{e}"
+            );
+        }
+    }
+
+    #[test]
+    fn deep_nesting_is_no_crash() {
+        let deep = format!(
+            "<robot name=\"r\">\n<link name=\"a\">\n{}{}</link>\n</robot>\n",
+            "<visual>".repeat(100_000),
+            "</visual>".repeat(100_000)
+        );
+        // Refused or read; never a stack overflow.
+        let _ = import(&deep, "x.urdf", None, None);
+    }
+
+    #[test]
+    fn limits_written_to_twelve_digits_are_whole_degrees() {
+        let limit = |lower: &str, upper: &str| {
+            import(
+                &two_links(&format!("    <limit lower=\"{lower}\" upper=\"{upper}\"/>")),
+                "x.urdf",
+                None,
+                None,
+            )
+            .unwrap()
+            .robot
+            .modules[0]
+                .limits[0]
+        };
+        let two_pi = 360f64.to_radians();
+        assert_eq!(limit("-6.28318530718", "6.28318530718"), [-two_pi, two_pi]);
+        assert_eq!(
+            limit("-3.141592653589793", "1.5707963267949"),
+            [-std::f64::consts::PI, 90f64.to_radians()]
+        );
+        // Fewer digits, or not a rounded degree value: as written.
+        assert_eq!(limit("-3.14159", "2.0"), [-3.14159, 2.0]);
+        assert_eq!(limit("-6.28318530717", "1"), [-6.28318530717, 1.0]);
+    }
+
+    #[test]
+    fn export_then_import_keeps_the_kinematics_of_the_builtins() {
+        for robot in [builtin::mrr1(), builtin::arm6()] {
+            let back = import(&export(&robot, false), "x.urdf", Some("base_link"), Some("tip"))
+                .unwrap()
+                .robot;
+            let (a, b) = (Chain::new(&robot), Chain::new(&back));
+            for q in [
+                [0.3, -0.4, 0.1, 1.0, -2.0, 0.5],
+                [-2.0, 1.0, 0.25, 0.0, 0.3, -1.2],
+            ] {
+                let q = &q[..robot.num_joint_variables()];
+                let (pa, pb) = (a.tip(q), b.tip(q));
+                assert!(
+                    (pa.position - pb.position).norm() < 1e-12 && (pa.rotation - pb.rotation).norm() < 1e-12
+                );
+            }
+            for (m, n) in robot.modules.iter().zip(&back.modules) {
+                assert_eq!(m.joint, n.joint);
+                assert_eq!(m.limits, n.limits);
+            }
+            assert_eq!(back.modules.last().unwrap().names.name.as_deref(), Some(TOOL));
+            // No module is left at the PRY gimbal lock.
+            assert!(
+                back.modules
+                    .iter()
+                    .all(|m| m.pry.y.abs() < 45f64.to_radians() + 1e-12),
+                "{back:?}"
+            );
+        }
+    }
+}

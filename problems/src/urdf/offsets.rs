@@ -36,10 +36,18 @@ fn module_of(robot: &Robot, prefix: &str) -> Option<usize> {
 /// (`tool.*`, a marker or flange offset) are listed as comments. An error names every
 /// other correction above 1e-12, which a joint offset cannot carry.
 pub fn joint_offsets(robot: &Robot, file: &str) -> Result<String, InputError> {
-    let calibration = robot.calibration.as_ref().filter(|c| !c.identified.is_empty()).ok_or_else(|| {
-        InputError::file(file, "no [calibration] identified table: not a calibrated robot")
-    })?;
-    let name = |k: usize| robot.modules[k].names.name.clone().unwrap_or_else(|| format!("m{}", k + 1));
+    let calibration = robot
+        .calibration
+        .as_ref()
+        .filter(|c| !c.identified.is_empty())
+        .ok_or_else(|| InputError::file(file, "no [calibration] identified table: not a calibrated robot"))?;
+    let name = |k: usize| {
+        robot.modules[k]
+            .names
+            .name
+            .clone()
+            .unwrap_or_else(|| format!("m{}", k + 1))
+    };
     let mut offsets = vec![0.0; robot.modules.len()];
     let (mut base, mut tool, mut other) = (Vec::new(), Vec::new(), Vec::new());
     for (parameter, &value) in &calibration.identified {
@@ -59,7 +67,9 @@ pub fn joint_offsets(robot: &Robot, file: &str) -> Result<String, InputError> {
         let full = format!("{}.{suffix} = {}", name(k), format_number(value));
         match (module.joint, suffix) {
             (JointType::Revolute, "ds") | (JointType::Prismatic, "dz") => offsets[k] += value,
-            _ if module.joint == JointType::Fixed && (module.names.name.as_deref() == Some(TOOL) || k + 1 == robot.modules.len()) => {
+            _ if module.joint == JointType::Fixed
+                && (module.names.name.as_deref() == Some(TOOL) || k + 1 == robot.modules.len()) =>
+            {
                 tool.push(full)
             }
             _ if value.abs() > NEGLIGIBLE => other.push(full),
@@ -79,7 +89,10 @@ pub fn joint_offsets(robot: &Robot, file: &str) -> Result<String, InputError> {
         "# Joint zero offsets identified by mrrcal ({} on {}, {}): q_model = q_reported + offset\n# radians for revolute joints, metres for prismatic joints\n",
         calibration.solver, calibration.dataset, calibration.date
     );
-    for (what, list) in [("measurement frame (not a joint offset)", &base), ("tool frame (not a joint offset)", &tool)] {
+    for (what, list) in [
+        ("measurement frame (not a joint offset)", &base),
+        ("tool frame (not a joint offset)", &tool),
+    ] {
         if !list.is_empty() {
             out.push_str(&format!("# {what}: {}\n", list.join(", ")));
         }
@@ -87,7 +100,11 @@ pub fn joint_offsets(robot: &Robot, file: &str) -> Result<String, InputError> {
     out.push_str("joint_offsets:\n");
     for (k, m) in robot.modules.iter().enumerate() {
         if matches!(m.joint, JointType::Revolute | JointType::Prismatic) {
-            out.push_str(&format!("  {}: {}\n", yaml_key(&name(k)), format_number(offsets[k])));
+            out.push_str(&format!(
+                "  {}: {}\n",
+                yaml_key(&name(k)),
+                format_number(offsets[k])
+            ));
         }
     }
     Ok(out)
@@ -96,8 +113,13 @@ pub fn joint_offsets(robot: &Robot, file: &str) -> Result<String, InputError> {
 /// A YAML mapping key: plain when it is a simple name, double-quoted otherwise.
 fn yaml_key(name: &str) -> String {
     let plain = !name.is_empty()
-        && name.chars().all(|c| c.is_ascii_alphanumeric() || matches!(c, '_' | '-' | '.' | '/'))
-        && name.chars().next().is_some_and(|c| c.is_ascii_alphabetic() || c == '_');
+        && name
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || matches!(c, '_' | '-' | '.' | '/'))
+        && name
+            .chars()
+            .next()
+            .is_some_and(|c| c.is_ascii_alphabetic() || c == '_');
     if plain {
         name.to_string()
     } else {

@@ -40,13 +40,16 @@ fn set_origin(joint: &Joint, new: &Rigid) -> Vec<Edit> {
         )];
     };
     let after_name = element + "<origin".len();
-    [(&joint.origin.xyz.range, "xyz", xyz), (&joint.origin.rpy.range, "rpy", rpy)]
-        .into_iter()
-        .map(|(range, name, value)| match range {
-            Some(r) => (r.clone(), value),
-            None => (after_name..after_name, format!(" {name}=\"{value}\"")),
-        })
-        .collect()
+    [
+        (&joint.origin.xyz.range, "xyz", xyz),
+        (&joint.origin.rpy.range, "rpy", rpy),
+    ]
+    .into_iter()
+    .map(|(range, name, value)| match range {
+        Some(r) => (r.clone(), value),
+        None => (after_name..after_name, format!(" {name}=\"{value}\"")),
+    })
+    .collect()
 }
 
 /// Patch URDF `original` (named `file`) with the calibrated `robot`, an import of
@@ -81,7 +84,10 @@ pub fn patch(
         .collect();
     let calibrated = &robot.modules;
     if robot.reconfiguration.is_some() {
-        return Err(InputError::file(file, "the robot has a path matrix: only an imported chain can patch its URDF"));
+        return Err(InputError::file(
+            file,
+            "the robot has a path matrix: only an imported chain can patch its URDF",
+        ));
     }
     for (k, name) in wanted.iter().enumerate() {
         let found = calibrated.get(k).and_then(|m| m.names.name.as_deref());
@@ -92,7 +98,12 @@ pub fn patch(
                 if has {
                     format!("module {} of the robot is not joint '{name}': the modules are not in the chain order of {file}", k + 1)
                 } else {
-                    format!("the robot has no module named '{name}' (joint {} of the chain from '{}' to '{}')", k + 1, walk.base, walk.tip)
+                    format!(
+                        "the robot has no module named '{name}' (joint {} of the chain from '{}' to '{}')",
+                        k + 1,
+                        walk.base,
+                        walk.tip
+                    )
                 },
             ));
         }
@@ -100,15 +111,29 @@ pub fn patch(
     if calibrated.len() != n + 1 {
         return Err(InputError::file(
             file,
-            format!("the robot has {} modules, the chain of {file} {} (its joints and the tool)", calibrated.len(), n + 1),
+            format!(
+                "the robot has {} modules, the chain of {file} {} (its joints and the tool)",
+                calibrated.len(),
+                n + 1
+            ),
         ));
     }
     for (k, (j, _)) in moving.iter().enumerate() {
-        let expected = if d.joints[*j].kind == Kind::Prismatic { "prismatic" } else { "revolute" };
+        let expected = if d.joints[*j].kind == Kind::Prismatic {
+            "prismatic"
+        } else {
+            "revolute"
+        };
         if calibrated[k].joint.as_str() != expected {
             return Err(InputError::file(
                 file,
-                format!("module {} ('{}') is {}, joint '{}' of {file} {expected}", k + 1, wanted[k], calibrated[k].joint.as_str(), wanted[k]),
+                format!(
+                    "module {} ('{}') is {}, joint '{}' of {file} {expected}",
+                    k + 1,
+                    wanted[k],
+                    calibrated[k].joint.as_str(),
+                    wanted[k]
+                ),
             ));
         }
     }
@@ -118,7 +143,10 @@ pub fn patch(
     let mut previous = Rigid::of_pose(&robot.base.position, &robot.base.orientation);
     if let (Some(f), true) = (frame, include_frame) {
         previous = Rigid::of_pose(&f.position, &f.orientation).then(&previous);
-        notes.push(format!("the measurement frame is included: '{}' is the measurement frame", walk.base));
+        notes.push(format!(
+            "the measurement frame is included: '{}' is the measurement frame",
+            walk.base
+        ));
     }
     let mut edits: Vec<Edit> = Vec::new();
     for k in 0..=n {
@@ -127,7 +155,11 @@ pub fn patch(
             r: nalgebra::Matrix3::identity(),
             t: calibrated[k].body,
         };
-        let before = if k == 0 { Rigid::identity() } else { Rigid::rotation(after[k - 1]) };
+        let before = if k == 0 {
+            Rigid::identity()
+        } else {
+            Rigid::rotation(after[k - 1])
+        };
         if k < n {
             // O_k = after_{k−1}·P_k·after_kᵀ, folded fixed joints F_k before: J = F_k⁻¹·O_k.
             let o = before.then(&p).then(&Rigid::rotation(after[k].transpose()));
@@ -146,7 +178,8 @@ pub fn patch(
                     edits.extend(set_origin(&d.joints[*last], &prefix.inverse().then(&tool)));
                 }
                 None => {
-                    let identity = (tool.t.amax() <= 1e-15) && (tool.r - nalgebra::Matrix3::identity()).amax() <= 1e-15;
+                    let identity =
+                        (tool.t.amax() <= 1e-15) && (tool.r - nalgebra::Matrix3::identity()).amax() <= 1e-15;
                     if !identity {
                         let (xyz, rpy) = origin_values(&tool);
                         let link = format!("{}_calibrated", walk.tip);

@@ -175,7 +175,13 @@ impl Context<'_> {
     }
 
     /// Three finite numbers (`default` when the element or attribute is absent).
-    fn triple(&self, node: Option<Node>, attribute: &str, default: [f64; 3], field: &str) -> Result<Triple, InputError> {
+    fn triple(
+        &self,
+        node: Option<Node>,
+        attribute: &str,
+        default: [f64; 3],
+        field: &str,
+    ) -> Result<Triple, InputError> {
         let found = node.and_then(|n| {
             n.attributes()
                 .find(|a| a.name() == attribute && a.namespace().is_none())
@@ -220,9 +226,8 @@ pub(crate) fn read<'a>(text: &'a str, file: &'a str) -> Result<Description<'a>, 
             format!("is a xacro file: expand it first (xacro {file} > robot.urdf); found '{mark}'"),
         ));
     }
-    let doc = roxmltree::Document::parse(text).map_err(|e| {
-        InputError::at(file, e.pos().row as usize, None, format!("malformed URDF: {e}"))
-    })?;
+    let doc = roxmltree::Document::parse(text)
+        .map_err(|e| InputError::at(file, e.pos().row as usize, None, format!("malformed URDF: {e}")))?;
     let root = doc.root_element();
     if root.tag_name().name() != "robot" {
         return Err(InputError::at(
@@ -238,7 +243,10 @@ pub(crate) fn read<'a>(text: &'a str, file: &'a str) -> Result<Description<'a>, 
     let ctx = Context { text, file };
     let range = root.range();
     // `</robot>` (or the end of `<robot/>`, which has no children to keep).
-    let end = text[..range.end].rfind("</").filter(|&at| at > range.start).unwrap_or(range.end);
+    let end = text[..range.end]
+        .rfind("</")
+        .filter(|&at| at > range.start)
+        .unwrap_or(range.end);
     let mut out = Description {
         text,
         file,
@@ -328,7 +336,13 @@ fn joint(ctx: Context, node: Node, skipped: &mut BTreeMap<String, usize>) -> Res
             other => skip(skipped, other),
         }
     }
-    let missing = |what: &str| ctx.error(node.range().start, &field(what), format!("the joint has no <{what} link=\"…\"/>"));
+    let missing = |what: &str| {
+        ctx.error(
+            node.range().start,
+            &field(what),
+            format!("the joint has no <{what} link=\"…\"/>"),
+        )
+    };
     let parent = parent.ok_or_else(|| missing("parent"))?;
     let child = child.ok_or_else(|| missing("child"))?;
     let limit = match limit {
@@ -350,7 +364,11 @@ fn joint(ctx: Context, node: Node, skipped: &mut BTreeMap<String, usize>) -> Res
             let at = c.range().start;
             let line_start = ctx.text[..at].rfind('\n').map_or(0, |n| n + 1);
             let before = &ctx.text[line_start..at];
-            let indent = if before.trim().is_empty() { before.to_string() } else { String::new() };
+            let indent = if before.trim().is_empty() {
+                before.to_string()
+            } else {
+                String::new()
+            };
             (at, indent)
         }
         None => (node.range().start, String::new()),
