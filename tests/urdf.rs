@@ -4,11 +4,14 @@
 //! roll-pitch-yaw (`from_euler_angles`, the URDF convention) and axis-angle rotations —
 //! none of mrrcal's rotation code. The test URDFs are `tests/data/ur5_like.urdf` (axes
 //! y and z, a tilted mount below the base, a camera branch, a continuous joint, two
-//! tool frames) and `tests/data/kuka_like.urdf` (axes −z, y, −x, a prismatic track).
+//! tool frames), `tests/data/kuka_like.urdf` (axes −z, y, −x, a prismatic track) and
+//! `tests/data/mobile_arm.urdf` (a lift, a head and a gripper beside the arm, a mimic
+//! finger, a continuous wrist, nested fixed joints, π at full precision, and every
+//! kind of non-kinematic content).
 
 mod common;
 
-use common::{mrrcal, ok};
+use common::{assert_bad_input, mrrcal, ok};
 use nalgebra::{Isometry3, Translation3, Unit, UnitQuaternion, Vector3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -49,12 +52,15 @@ fn numbers(text: &str) -> [f64; 3] {
     [v[0], v[1], v[2]]
 }
 
+/// The `<joint type=…>` elements (a `<joint>` inside `<transmission>` or
+/// `<ros2_control>` has no type and is not one).
 fn joints(urdf: &str) -> Vec<UrdfJoint> {
     urdf.split("<joint ")
         .skip(1)
-        .map(|rest| {
+        .filter_map(|rest| {
             let block = &rest[..rest.find("</joint>").unwrap()];
             let header = format!(" {}", &block[..block.find('>').unwrap()]);
+            attribute(&header, "type")?;
             let origin = tag(block, "origin");
             let get = |t: Option<&str>, a: &str, default: &str| {
                 numbers(
@@ -63,7 +69,7 @@ fn joints(urdf: &str) -> Vec<UrdfJoint> {
                 )
             };
             let limit = tag(block, "limit");
-            UrdfJoint {
+            Some(UrdfJoint {
                 kind: attribute(&header, "type").unwrap(),
                 parent: attribute(tag(block, "parent").unwrap(), "link").unwrap(),
                 child: attribute(tag(block, "child").unwrap(), "link").unwrap(),
@@ -75,7 +81,7 @@ fn joints(urdf: &str) -> Vec<UrdfJoint> {
                     let v = |a| attribute(l, a).map(|v| v.parse::<f64>().unwrap());
                     Some([v("lower")?, v("upper")?])
                 }),
-            }
+            })
         })
         .collect()
 }
@@ -379,4 +385,522 @@ fn export_equals_mrrcal_fk_and_import_round_trips() {
     assert!(std::fs::read_to_string(path("r1.urdf"))
         .unwrap()
         .contains("<!-- calibrated by simulate"));
+}
+
+fn robot_text(path: &str) -> String {
+    std::fs::read_to_string(path).unwrap()
+}
+
+#[test]
+fn mobile_arm_imports_leniently_with_names_masses_limits_and_a_tool_module() {
+    let dir = tempfile::tempdir().unwrap();
+    let arm = import_and_compare("mobile_arm.urdf", "world", "tool_link", dir.path());
+    import_and_compare("mobile_arm.urdf", "torso_base", "camera_optical", dir.path());
+    import_and_compare("mobile_arm.urdf", "arm_2_link", "finger_left", dir.path());
+    let out = ok(mrrcal(&[
+        "import-urdf",
+        &data("mobile_arm.urdf"),
+        "--base",
+        "world",
+        "--tip",
+        "tool_link",
+        "--out",
+        &arm,
+    ]));
+    // The table: joint names, types, limits, the folded fixed joints; what was skipped.
+    for needle in [
+        "m5      q5   arm_4_joint               continuous",
+        "[-360, 360]°",
+        "m6      -    tool                      fixed",
+        "flange_joint, tool_mount_joint",
+        "1 <ros2_control>",
+        "2 <gazebo>",
+        "1 <transmission>",
+        "4 <material>",
+    ] {
+        assert!(out.contains(needle), "{needle}: {out}");
+    }
+    let robot = robot_file(&arm);
+    let names: Vec<&str> = robot
+        .modules
+        .iter()
+        .map(|m| m.names.name.as_deref().unwrap())
+        .collect();
+    assert_eq!(
+        names,
+        [
+            "torso_lift_joint",
+            "arm_1_joint",
+            "arm_2_joint",
+            "arm_3_joint",
+            "arm_4_joint",
+            "tool"
+        ]
+    );
+    // Parent: where the module's transform starts (the base link for the first).
+    assert_eq!(robot.modules[0].names.parent.as_deref(), Some("world"));
+    assert_eq!(robot.modules[5].names.parent.as_deref(), Some("arm_4_link"));
+    assert_eq!(robot.modules[5].names.child.as_deref(), Some("tool_link"));
+    // Continuous: no limits key, sampled over ±180°; limits in whole degrees.
+    assert!(robot.modules[4].continuous && !robot.modules[3].continuous);
+    let text = robot_text(&arm);
+    assert_eq!(text.matches("continuous = true").count(), 1);
+    assert!(
+        text.contains("limits = [[-180.0, 180.0]]") && text.contains("limits = [[-360.0, 360.0]]"),
+        "{text}"
+    );
+    assert_eq!(
+        robot.modules[4].limits,
+        vec![[-std::f64::consts::PI, std::f64::consts::PI]]
+    );
+    let drive = robot.modules[1].drive.unwrap();
+    assert_eq!((drive.effort, drive.velocity), (50.0, 1.5));
+    // Masses: arm_4_link 1.0 kg at (0, 0, 0.05); flange 0.5 kg at (0, 0.01, 0.01),
+    // which flange_joint (x 0.3, pitch 90°) puts at (0.31, 0.01, 0); tool_link 0.2 kg
+    // at (0, 0, 0.1), put at (0.28, 0, 0) by tool_mount_joint (z 0.08, roll 180°) and
+    // flange_joint. The finger is beyond a prismatic joint: not carried. The module
+    // frame shares the child link's origin, so |com| is frame-independent.
+    let wrist = robot.modules[4].inertial.unwrap();
+    let com: Vector3<f64> = Vector3::new(0.155 + 0.056, 0.005, 0.05) / 1.7;
+    assert!(
+        (wrist.mass - 1.7).abs() < 1e-12 && (wrist.com.norm() - com.norm()).abs() < 1e-12,
+        "{wrist:?}"
+    );
+    let torso = robot.modules[0].inertial.unwrap();
+    assert!((torso.mass - 12.0).abs() < 1e-12 && (torso.com.norm() - 0.3).abs() < 1e-12);
+    assert_eq!(robot.modules[5].inertial, None);
+    // The defaults cannot choose among the arm, the head and a finger.
+    assert_bad_input(
+        &mrrcal(&["import-urdf", &data("mobile_arm.urdf"), "--out", &arm]),
+        &["camera_optical, tool_link, finger_left", "--tip"],
+    );
+    // A mimic joint or a floating joint inside the chain is refused, by name.
+    assert_bad_input(
+        &mrrcal(&[
+            "import-urdf",
+            &data("mobile_arm.urdf"),
+            "--tip",
+            "finger_right",
+            "--out",
+            &arm,
+        ]),
+        &[
+            "line 133",
+            "finger_right_joint",
+            "mimics joint 'finger_left_joint'",
+        ],
+    );
+    assert_bad_input(
+        &mrrcal(&[
+            "import-urdf",
+            &data("mobile_arm.urdf"),
+            "--tip",
+            "pallet",
+            "--out",
+            &arm,
+        ]),
+        &["pallet_joint", "floating"],
+    );
+    assert_bad_input(
+        &mrrcal(&[
+            "import-urdf",
+            &data("mobile_arm.urdf"),
+            "--base",
+            "head",
+            "--tip",
+            "tool_link",
+            "--out",
+            &arm,
+        ]),
+        &["'tool_link' is not below --base 'head'"],
+    );
+    let xacro = dir.path().join("arm.urdf.xacro");
+    std::fs::write(
+        &xacro,
+        "<robot name=\"r\">\n  <link name=\"${prefix}base\"/>\n</robot>\n",
+    )
+    .unwrap();
+    assert_bad_input(
+        &mrrcal(&["import-urdf", xacro.to_str().unwrap(), "--out", &arm]),
+        &["line 2", "is a xacro file: expand it first (xacro "],
+    );
+}
+
+#[test]
+fn standalone_export_keeps_names_continuous_joints_and_drives() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = |name: &str| dir.path().join(name).to_str().unwrap().to_string();
+    let arm = import_and_compare("mobile_arm.urdf", "world", "tool_link", dir.path());
+    ok(mrrcal(&["export-urdf", &arm, "--out", &path("a.urdf")]));
+    let urdf = robot_text(&path("a.urdf"));
+    for needle in [
+        "<link name=\"world\"/>",
+        "<joint name=\"arm_4_joint\" type=\"continuous\">",
+        "<limit effort=\"10\" velocity=\"3\"/>",
+        "<joint name=\"arm_1_joint\" type=\"revolute\">",
+        "effort=\"50\" velocity=\"1.5\"",
+        "<joint name=\"tool\" type=\"fixed\">",
+        "<child link=\"tool_link\"/>",
+    ] {
+        assert!(urdf.contains(needle), "{needle}: {urdf}");
+    }
+    assert!(
+        !urdf.contains("effort=\"0\"") && !urdf.contains("\"tip\""),
+        "{urdf}"
+    );
+    // TOML → URDF → TOML: the same names, types, limits, drives and kinematics.
+    ok(mrrcal(&[
+        "import-urdf",
+        &path("a.urdf"),
+        "--out",
+        &path("b.toml"),
+    ]));
+    let (a, b) = (robot_file(&arm), robot_file(&path("b.toml")));
+    assert_eq!(a.modules.len(), b.modules.len());
+    for (m, n) in a.modules.iter().zip(&b.modules) {
+        assert_eq!(
+            (&m.names, m.joint, m.continuous, &m.limits, m.drive),
+            (&n.names, n.joint, n.continuous, &n.limits, n.drive)
+        );
+    }
+    let mut rng = ChaCha8Rng::seed_from_u64(8);
+    let c = chain(&urdf, "world", "tool_link");
+    let angles: Vec<bool> = moving(&c).iter().map(|j| j.kind != "prismatic").collect();
+    for trial in 0..6 {
+        let q = random_q(&c, &mut rng);
+        assert_same_pose(
+            &fk(&arm, &q, &angles),
+            &fk(&path("b.toml"), &q, &angles),
+            1e-12,
+            &format!("trial {trial}"),
+        );
+    }
+    // Without known drives, a placeholder that lets the joint move.
+    ok(mrrcal(&["export-urdf", "mrr1", "--out", &path("mrr1.urdf")]));
+    assert!(robot_text(&path("mrr1.urdf")).contains("effort=\"1000\" velocity=\"10\""));
+}
+
+/// The text of `patched` is that of `original` but for the values of `xyz="…"` and
+/// `rpy="…"` attributes of `<origin>` elements, attributes added to them, and whole
+/// `<origin …/>` lines inserted.
+fn assert_only_origins_differ(original: &str, patched: &str) {
+    let strip = |line: &str| {
+        let mut out = String::new();
+        let mut rest = line;
+        while let Some(at) = rest.find("=\"") {
+            out.push_str(&rest[..at + 2]);
+            rest = &rest[at + 2..];
+            rest = &rest[rest.find('"').unwrap()..];
+        }
+        out.push_str(rest);
+        out
+    };
+    let (mut a, mut b) = (
+        original.split_inclusive('\n').peekable(),
+        patched.split_inclusive('\n'),
+    );
+    let mut changed = 0;
+    while let Some(new) = b.next() {
+        match a.peek() {
+            Some(old) if *old == new => {
+                a.next();
+            }
+            Some(old)
+                if old.trim_start().starts_with("<origin") && new.trim_start().starts_with("<origin") =>
+            {
+                // Same element; only values changed, or xyz/rpy added.
+                let (so, sn) = (strip(old), strip(new));
+                assert!(
+                    so == sn
+                        || sn.replace(" rpy=\"\"", "").replace(" xyz=\"\"", "")
+                            == so.replace(" rpy=\"\"", "").replace(" xyz=\"\"", ""),
+                    "{old} → {new}"
+                );
+                a.next();
+                changed += 1;
+            }
+            _ => {
+                assert!(
+                    new.trim_start().starts_with("<origin xyz=\""),
+                    "inserted line: {new}"
+                );
+                changed += 1;
+            }
+        }
+    }
+    assert!(a.next().is_none(), "lines lost");
+    assert!(changed > 0);
+}
+
+#[test]
+fn patched_urdf_differs_only_in_origins_and_has_the_calibrated_kinematics() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = |name: &str| dir.path().join(name).to_str().unwrap().to_string();
+    for (file, base, tip, seed) in [
+        ("mobile_arm.urdf", "world", "tool_link", "2"),
+        ("ur5_like.urdf", "world", "tool0", "3"),
+        ("ur5_like.urdf", "base_link", "wrist_3_link", "4"),
+        ("kuka_like.urdf", "floor", "flange", "5"),
+    ] {
+        let nominal = import_and_compare(file, base, tip, dir.path());
+        // A "calibrated" robot: the truth of a simulation, every parameter changed.
+        let sim = path(&format!("sim-{tip}"));
+        ok(mrrcal(&[
+            "simulate", "--robot", &nominal, "--poses", "2", "--seed", seed, "--out", &sim,
+        ]));
+        let calibrated = format!("{sim}/truth.toml");
+        let patched = path(&format!("{tip}.urdf"));
+        ok(mrrcal(&[
+            "export-urdf",
+            &calibrated,
+            "--urdf",
+            &data(file),
+            "--out",
+            &patched,
+        ]));
+        let (original, new) = (robot_text(&data(file)), robot_text(&patched));
+        if tip == "wrist_3_link" {
+            // The tip is the last joint's child: the tool frame is a new link.
+            let at = new
+                .find("  <joint name=\"wrist_3_link_calibrated_joint\"")
+                .unwrap();
+            let end = new.find("</robot>").unwrap();
+            assert!(new[end..] == original[original.find("</robot>").unwrap()..]);
+            assert_only_origins_differ(&original, &format!("{}{}", &new[..at], &new[end..]));
+        } else {
+            assert_only_origins_differ(&original, &new);
+        }
+        // The patched file's chain has the calibrated forward kinematics.
+        let tip_link = if tip == "wrist_3_link" {
+            "wrist_3_link_calibrated"
+        } else {
+            tip
+        };
+        let back = path(&format!("{tip}-back.toml"));
+        ok(mrrcal(&[
+            "import-urdf",
+            &patched,
+            "--base",
+            base,
+            "--tip",
+            tip_link,
+            "--out",
+            &back,
+        ]));
+        let c = chain(&original, base, tip);
+        let angles: Vec<bool> = moving(&c).iter().map(|j| j.kind != "prismatic").collect();
+        let mut rng = ChaCha8Rng::seed_from_u64(9);
+        for trial in 0..6 {
+            let q = random_q(&c, &mut rng);
+            assert_same_pose(
+                &fk(&back, &q, &angles),
+                &fk(&calibrated, &q, &angles),
+                1e-9,
+                &format!("{file} {tip} trial {trial}"),
+            );
+        }
+    }
+    // Modules are matched by joint name.
+    let nominal = import_and_compare("ur5_like.urdf", "world", "tool0", dir.path());
+    let renamed = path("renamed.toml");
+    std::fs::write(
+        &renamed,
+        robot_text(&nominal).replace("\"elbow_joint\"", "\"knee\""),
+    )
+    .unwrap();
+    assert_bad_input(
+        &mrrcal(&[
+            "export-urdf",
+            &renamed,
+            "--urdf",
+            &data("ur5_like.urdf"),
+            "--out",
+            &path("x.urdf"),
+        ]),
+        &["no module named 'elbow_joint'"],
+    );
+}
+
+/// The chain's nominal robot with the tool module moved by `body` (m) and turned by
+/// `pry` (rad), written to `path`.
+fn with_tool_error(nominal: &str, body: [f64; 3], pry: [f64; 3], path: &str) {
+    let mut robot = robot_file(nominal);
+    let tool = robot.modules.last_mut().unwrap();
+    tool.body += Vector3::from(body);
+    tool.pry += Vector3::from(pry);
+    std::fs::write(path, mrrcal_problems::io::robot_toml::write(&robot)).unwrap();
+}
+
+/// An identified correction by either name (`tool.dx` or `m7.dx`).
+fn identified(cal: &mrrcal_problems::robot::Robot, module: usize, name: &str, suffix: &str) -> f64 {
+    let c = cal.calibration.as_ref().unwrap();
+    c.identified
+        .get(&format!("{name}.{suffix}"))
+        .or_else(|| c.identified.get(&format!("m{module}.{suffix}")))
+        .copied()
+        .unwrap_or_else(|| panic!("{name}.{suffix} not identified: {:?}", c.identified))
+}
+
+#[test]
+fn a_tool_tilt_and_a_marker_offset_are_calibrated_on_every_chain_kind() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = |name: &str| dir.path().join(name).to_str().unwrap().to_string();
+    let tilt = 0.1f64.to_radians();
+    let noise = 1e-6;
+    for (file, base, tip) in [
+        ("ur5_like.urdf", "world", "tool0"),
+        ("kuka_like.urdf", "floor", "tool0"),
+        ("mobile_arm.urdf", "world", "tool_link"),
+    ] {
+        let nominal = import_and_compare(file, base, tip, dir.path());
+        let robot = robot_file(&nominal);
+        let n = robot.modules.len();
+        let truth = path(&format!("{file}-truth.toml"));
+        // A 2 mm marker offset and a 0.1° flange tilt.
+        with_tool_error(&nominal, [0.0012, -0.0016, 0.0], [tilt, 0.0, -tilt / 2.0], &truth);
+        let sim = path(&format!("{file}-sim"));
+        let noise_text = noise.to_string();
+        ok(mrrcal(&[
+            "simulate",
+            "--robot",
+            &truth,
+            "--error-sigma",
+            "0",
+            "--kind",
+            "pose",
+            "--poses",
+            "30",
+            "--noise-pos",
+            &noise_text,
+            "--noise-rot",
+            &noise_text,
+            "--seed",
+            "6",
+            "--out",
+            &sim,
+        ]));
+        let fixed: Vec<String> = (1..n).map(|k| format!("m{k}.*")).collect();
+        let cal = path(&format!("{file}-cal.toml"));
+        ok(mrrcal(&[
+            "calibrate",
+            "--robot",
+            &nominal,
+            "--data",
+            &format!("{sim}/data.csv"),
+            "--validation",
+            &format!("{sim}/validation.csv"),
+            "--solver",
+            "lm",
+            "--fix",
+            &fixed.join(","),
+            "--out",
+            &cal,
+        ]));
+        let cal = robot_file(&cal);
+        for (suffix, truth) in [
+            ("dx", 0.0012),
+            ("dy", -0.0016),
+            ("dz", 0.0),
+            ("dp", tilt),
+            ("ds", -tilt / 2.0),
+        ] {
+            let v = identified(&cal, n, "tool", suffix);
+            assert!(
+                (v - truth).abs() < 2e-5,
+                "{file} tool.{suffix} = {v}, truth {truth}"
+            );
+        }
+        let stats = &cal.calibration.as_ref().unwrap().statistics;
+        let (before, after) = (
+            stats["validation_rms_position_before"],
+            stats["validation_rms_position_after"],
+        );
+        assert!(
+            before > 1e-3 && after < 5.0 * noise,
+            "{file}: validation RMS {before} → {after}"
+        );
+    }
+}
+
+#[test]
+fn joint_offsets_are_exported_by_joint_name_and_nothing_else_is_passed_off_as_one() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = |name: &str| dir.path().join(name).to_str().unwrap().to_string();
+    let nominal = import_and_compare("kuka_like.urdf", "floor", "tool0", dir.path());
+    // Truth: joint_a2 (module 3) off by 0.01 rad, the track (module 1) by 3 mm.
+    let mut truth = robot_file(&nominal);
+    truth.modules[2].pry.z += 0.01;
+    truth.modules[0].body.z += 0.003;
+    std::fs::write(path("truth.toml"), mrrcal_problems::io::robot_toml::write(&truth)).unwrap();
+    ok(mrrcal(&[
+        "simulate",
+        "--robot",
+        &path("truth.toml"),
+        "--error-sigma",
+        "0",
+        "--kind",
+        "pose",
+        "--poses",
+        "20",
+        "--seed",
+        "7",
+        "--out",
+        &path("sim"),
+    ]));
+    let n = truth.modules.len();
+    let mut fixed: Vec<String> = (1..n)
+        .flat_map(|k| ["dx", "dy", "dp", "dr"].map(|s| format!("m{k}.{s}")))
+        .collect();
+    fixed.extend((2..n).map(|k| format!("m{k}.dz")));
+    fixed.push("m1.ds".into());
+    ok(mrrcal(&[
+        "calibrate",
+        "--robot",
+        &nominal,
+        "--data",
+        &path("sim/data.csv"),
+        "--solver",
+        "lm",
+        "--fix",
+        &fixed.join(","),
+        "--out",
+        &path("cal.toml"),
+    ]));
+    ok(mrrcal(&[
+        "export-offsets",
+        &path("cal.toml"),
+        "--out",
+        &path("offsets.yaml"),
+    ]));
+    let yaml = robot_text(&path("offsets.yaml"));
+    let value = |name: &str| -> f64 {
+        let line = yaml
+            .lines()
+            .find(|l| l.trim_start().starts_with(&format!("{name}:")))
+            .unwrap();
+        line.split(':').nth(1).unwrap().trim().parse().unwrap()
+    };
+    assert!((value("joint_a2") - 0.01).abs() < 1e-9, "{yaml}");
+    assert!((value("track") - 0.003).abs() < 1e-9, "{yaml}");
+    assert!(value("joint_a5").abs() < 1e-9, "{yaml}");
+    assert!(yaml.contains("# tool frame (not a joint offset):"), "{yaml}");
+    // A calibration that corrected link lengths is not a set of joint offsets.
+    ok(mrrcal(&[
+        "simulate",
+        "--robot",
+        &nominal,
+        "--poses",
+        "2",
+        "--out",
+        &path("sim2"),
+    ]));
+    assert_bad_input(
+        &mrrcal(&[
+            "export-offsets",
+            &path("sim2/truth.toml"),
+            "--out",
+            &path("x.yaml"),
+        ]),
+        &["corrected more than joint offsets", "joint_a1.dx"],
+    );
 }
