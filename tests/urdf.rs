@@ -595,12 +595,12 @@ fn assert_only_origins_differ(original: &str, patched: &str) {
         out.push_str(rest);
         out
     };
-    let (mut a, mut b) = (
+    let (mut a, b) = (
         original.split_inclusive('\n').peekable(),
         patched.split_inclusive('\n'),
     );
     let mut changed = 0;
-    while let Some(new) = b.next() {
+    for new in b {
         match a.peek() {
             Some(old) if *old == new => {
                 a.next();
