@@ -360,7 +360,7 @@ fn check_robot(robot: &Robot) -> Result<(), TestCaseError> {
 /// Import `text` as a URDF: an `Err` names the file (and a line inside the text when
 /// it names one); an `Ok` robot is a [`check_robot`] robot.
 fn check_urdf(text: &str, base: &str, tip: &str) -> Result<Result<Robot, InputError>, TestCaseError> {
-    let result = urdf::import(text, URDF, Some(base), Some(tip));
+    let result = urdf::import(text, URDF, Some(base), Some(tip)).map(|i| i.robot);
     match &result {
         Err(e) => assert_located(e, URDF, text)?,
         Ok(robot) => check_robot(robot)?,
@@ -793,37 +793,50 @@ fn a_robot_file_without_modules_is_refused_without_a_line() {
 // ---------------------------------------------------------------------------------
 // URDF
 
-/// An attribute of one element of a URDF, with the line of the `<link>` or `<joint>`
-/// element it is in and that element's name.
+/// An attribute of the kinematic subset of a URDF: its line, and the name of the
+/// `<link>` or `<joint>` element it is in.
 #[derive(Debug, Clone)]
 struct UrdfAttribute {
     line: usize,
     attribute: String,
-    element_line: usize,
     element: String,
 }
 
-/// The numeric attributes (and joint types) of a URDF, by element.
+/// Joints of the test files off their chain: the importer does not need their type.
+const OFF_CHAIN: [&str; 2] = ["joint 'camera_joint'", "joint 'ee_fixed_joint'"];
+
+/// The numeric attributes the importer reads (and joint types) of a URDF, by element.
+/// Visuals, collisions, inertia tensors and the orientation of a centre of mass are
+/// not kinematics: never read, so never refused.
 fn urdf_attributes(text: &str) -> Vec<UrdfAttribute> {
     let mut out = Vec::new();
-    let mut element = (0, String::new());
+    let mut element = String::new();
+    let mut inside = "";
     for (i, l) in text.lines().enumerate() {
         let l = l.trim();
         for tag in ["link", "joint"] {
             if let Some(rest) = l.strip_prefix(&format!("<{tag} name=\"")) {
-                element = (i + 1, format!("{tag} '{}'", &rest[..rest.find('"').unwrap()]));
+                element = format!("{tag} '{}'", &rest[..rest.find('"').unwrap()]);
             }
         }
-        for attribute in [
-            "xyz", "rpy", "lower", "upper", "effort", "value", "ixx", "radius", "type",
-        ] {
-            let here = attribute != "type" || l.starts_with("<joint");
+        for part in ["visual", "collision", "inertial"] {
+            if l.starts_with(&format!("<{part}>")) {
+                inside = part;
+            }
+            if l.contains(&format!("</{part}>")) {
+                inside = "";
+            }
+        }
+        for attribute in ["xyz", "rpy", "lower", "upper", "effort", "value", "type"] {
+            let ignored = matches!(inside, "visual" | "collision")
+                || (inside == "inertial" && attribute == "rpy")
+                || (attribute == "type" && OFF_CHAIN.contains(&element.as_str()));
+            let here = !ignored && (attribute != "type" || l.starts_with("<joint"));
             if here && l.contains(&format!(" {attribute}=\"")) {
                 out.push(UrdfAttribute {
                     line: i + 1,
                     attribute: attribute.to_string(),
-                    element_line: element.0,
-                    element: element.1.clone(),
+                    element: element.clone(),
                 });
             }
         }
@@ -869,7 +882,8 @@ proptest! {
         let attributes = urdf_attributes(text);
         let a = at.get(&attributes);
         let e = check_urdf(&set_attribute(text, a, value), base, tip)?.expect_err("a bad value was read");
-        prop_assert_eq!(e.line, Some(a.element_line), "{}: {:?}", e, a);
+        // At the line of the element that has the attribute, in the field of its link or joint.
+        prop_assert_eq!(e.line, Some(a.line), "{}: {:?}", e, a);
         let field = e.field.unwrap_or_default();
         prop_assert!(field.starts_with(&a.element), "{}: {:?}", field, a);
     }
@@ -908,7 +922,7 @@ proptest! {
             prop_assert!(result.is_ok(), "{:?}", result.err());
         } else {
             let e = result.expect_err("a non-finite origin or axis was read");
-            prop_assert_eq!(e.line, Some(a.element_line), "{}: {:?}", e, a);
+            prop_assert_eq!(e.line, Some(a.line), "{}: {:?}", e, a);
         }
     }
 }

@@ -166,7 +166,7 @@ pub(crate) fn fold(d: &Description, walk: &Walk) -> Result<(Imported, Layout), I
         let norm = axis.norm();
         if !norm.is_finite() || norm < 1e-12 {
             return Err(d.error(
-                j.at,
+                j.axis_at,
                 &format!("joint '{}'.axis", j.name),
                 format!("axis ({}, {}, {}) is not a direction", axis.x, axis.y, axis.z),
             ));

@@ -63,8 +63,10 @@ pub(crate) struct Joint {
     pub parent: String,
     pub child: String,
     pub origin: Origin,
-    /// Unit axis (default x, URDF's default).
+    /// Axis (default x, URDF's default), not yet normalised.
     pub axis: [f64; 3],
+    /// Byte offset of the `<axis` element, or of the joint when it has none.
+    pub axis_at: usize,
     pub limit: Option<Limit>,
     /// The joint it mimics.
     pub mimic: Option<String>,
@@ -380,6 +382,7 @@ fn joint(ctx: Context, node: Node, skipped: &mut BTreeMap<String, usize>) -> Res
             element: origin.map(|o| o.range().start),
         },
         axis: axis_triple.value,
+        axis_at: axis.map_or(node.range().start, |a| a.range().start),
         name,
         kind,
         parent,
