@@ -68,7 +68,7 @@ fn malformed_urdf_is_located() {
             "DIR/bad.urdf",
             "line 5",
             "malformed URDF",
-            "</robot> closes <link> of line 2",
+            "expected 'link' tag, not 'robot'",
         ],
         &[("bad.urdf", text)],
     );
@@ -100,7 +100,11 @@ fn urdf_joints_with_missing_links_or_unsupported_types_are_located() {
     let floating = urdf_with("  <joint name=\"f\" type=\"floating\">\n    <parent link=\"a\"/>\n    <child link=\"b\"/>\n  </joint>\n");
     fails_cleanly(
         &["import-urdf", "DIR/r.urdf", "--out", "DIR/out.toml"],
-        &["line 4", "joint 'f'.type", "floating joints are not supported"],
+        &[
+            "line 4",
+            "joint 'f'.type",
+            "a floating joint has 6 free variables",
+        ],
         &[("r.urdf", &floating)],
     );
     let zero_axis = urdf_with(
@@ -108,7 +112,7 @@ fn urdf_joints_with_missing_links_or_unsupported_types_are_located() {
     );
     fails_cleanly(
         &["import-urdf", "DIR/r.urdf", "--out", "DIR/out.toml"],
-        &["line 4", "joint 'z'.axis", "is not a direction"],
+        &["line 7", "joint 'z'.axis", "is not a direction"],
         &[("r.urdf", &zero_axis)],
     );
     let twice = format!(

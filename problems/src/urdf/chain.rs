@@ -120,19 +120,21 @@ pub(crate) fn walk(d: &Description, base: Option<&str>, tip: Option<&str>) -> Re
             t.to_string()
         }
         None => {
-            let candidates = tips(d, &base, &children);
-            match candidates.as_slice() {
-                [only] => {
+            let (candidates, leaves) = tips(d, &base, &children);
+            match (candidates.as_slice(), leaves.as_slice()) {
+                ([only], _) => {
                     notes.push(format!("tip: '{only}', the only leaf link reached through movable joints"));
                     only.clone()
                 }
-                [] => {
+                // The only leaf, to say below which joint stands in its way.
+                ([], [only]) => only.clone(),
+                ([], _) => {
                     return Err(InputError::file(
                         d.file,
                         format!("no leaf link below '{base}' is reached through a revolute, continuous or prismatic joint: nothing to calibrate"),
                     ))
                 }
-                _ => {
+                (_, _) => {
                     return Err(InputError::file(
                         d.file,
                         format!(
@@ -187,30 +189,37 @@ pub(crate) fn walk(d: &Description, base: Option<&str>, tip: Option<&str>) -> Re
     })
 }
 
-/// Leaf links below `base` whose path from it has a movable joint and only joints a
-/// module can represent, in file order.
-fn tips(d: &Description, base: &str, children: &BTreeMap<&str, Vec<usize>>) -> Vec<String> {
-    let mut out = Vec::new();
-    // (link, a movable joint on the way); a tree (checked above): no link twice.
-    let mut stack = vec![(base, false)];
+/// Leaf links below `base`, in file order: those whose path from it has a movable
+/// joint and only joints a module can represent (the candidate tips), and all.
+fn tips(d: &Description, base: &str, children: &BTreeMap<&str, Vec<usize>>) -> (Vec<String>, Vec<String>) {
+    let (mut candidates, mut leaves) = (Vec::new(), Vec::new());
+    // (link, a movable joint on the way, only representable joints on the way); a
+    // tree (checked above): no link twice.
+    let mut stack = vec![(base, false, true)];
     let mut visited = 0;
-    while let Some((link, moved)) = stack.pop() {
+    while let Some((link, moved, representable)) = stack.pop() {
         visited += 1;
         if visited > d.links.len() {
             break;
         }
         match children.get(link) {
-            None if moved => out.push(link.to_string()),
-            None => {}
+            None => {
+                if moved && representable {
+                    candidates.push(link.to_string());
+                }
+                leaves.push(link.to_string());
+            }
             Some(js) => {
                 for &j in js.iter().rev() {
                     let joint = &d.joints[j];
-                    if unrepresentable(joint).is_none() {
-                        stack.push((joint.child.as_str(), moved || joint.kind.movable()));
-                    }
+                    stack.push((
+                        joint.child.as_str(),
+                        moved || joint.kind.movable(),
+                        representable && unrepresentable(joint).is_none(),
+                    ));
                 }
             }
         }
     }
-    out
+    (candidates, leaves)
 }
