@@ -241,12 +241,16 @@ pub fn parse(text: &str, file: &str) -> Result<Robot, InputError> {
         let drive = match (positive(&m.effort, "effort")?, positive(&m.velocity, "velocity")?) {
             (Some(effort), Some(velocity)) => Some(Drive { effort, velocity }),
             (None, None) => None,
-            _ => {
+            (given, _) => {
+                let (span, missing) = match (given, &m.effort, &m.velocity) {
+                    (Some(_), Some(e), _) => (e.span(), "velocity"),
+                    (_, _, v) => (v.as_ref().map_or(spanned.span(), |v| v.span()), "effort"),
+                };
                 return Err(check.error(
-                    spanned.span(),
-                    &field(if m.effort.is_some() { "velocity" } else { "effort" }),
-                    "effort and velocity go together: one is missing",
-                ))
+                    span,
+                    &field(missing),
+                    format!("{missing} is missing: effort and velocity go together"),
+                ));
             }
         };
         if let Some(name) = &m.name {
@@ -551,5 +555,93 @@ mod tests {
         let e = read_with("[base]\n", "[base] x\n").unwrap_err();
         assert_eq!(e.line, Some(3), "{e}");
         assert!(!e.message.is_empty() && !e.message.contains('\n'), "{e}");
+    }
+
+    const NAMED: &str = "name = \"arm\"\n[base]\nposition = [0.0, 0.0, 0.0]\n\n[[module]]\nname = \"j1\"\nparent = \"world\"\nchild = \"l1\"\njoint = \"revolute\"\ncontinuous = true\nbody = [0.1, 0.0, 0.0]\neffort = 50.0\nvelocity = 1.5\nmass = 2.0\ncom = [0.05, 0.0, 0.01]\n\n[[module]]\nname = \"tool\"\njoint = \"fixed\"\nbody = [0.0, 0.0, 0.1]\n";
+
+    #[test]
+    fn names_continuity_drives_masses_and_the_frame_round_trip() {
+        let mut robot = parse(NAMED, "n.toml").unwrap();
+        let m = &robot.modules[0];
+        assert_eq!(
+            (
+                m.names.name.as_deref(),
+                m.names.parent.as_deref(),
+                m.names.child.as_deref()
+            ),
+            (Some("j1"), Some("world"), Some("l1"))
+        );
+        assert!(m.continuous && m.limits == Module::default_limits(JointType::Revolute));
+        assert_eq!(
+            m.drive,
+            Some(Drive {
+                effort: 50.0,
+                velocity: 1.5
+            })
+        );
+        assert_eq!(
+            m.inertial,
+            Some(Inertial {
+                mass: 2.0,
+                com: Vector3::new(0.05, 0.0, 0.01)
+            })
+        );
+        robot.calibration = Some(CalibrationInfo {
+            frame: Some(FrameTransform {
+                position: Vector3::new(1.0, -2.0, 0.5),
+                orientation: Vector3::new(0.1, -0.2, 0.3),
+            }),
+            ..Default::default()
+        });
+        let text = write(&robot);
+        // A continuous joint's default sampling range is not written.
+        assert!(
+            !text.contains("limits = [[-180.0, 180.0]]") && text.contains("continuous = true"),
+            "{text}"
+        );
+        let back = parse(&text, "w.toml").unwrap();
+        assert_eq!(back.modules, robot.modules);
+        let (f, g) = (
+            robot.calibration.unwrap().frame.unwrap(),
+            back.calibration.unwrap().frame.unwrap(),
+        );
+        assert_eq!(f.position, g.position);
+        assert!((f.orientation - g.orientation).amax() < 1e-15);
+    }
+
+    #[test]
+    fn bad_names_and_mass_keys_are_located() {
+        for (from, to, line, field) in [
+            ("name = \"tool\"", "name = \"j1\"", 18, "module[2].name"),
+            ("continuous = true", "continuous = true\njoint_ = 1", 11, ""),
+            ("mass = 2.0", "mass = -2.0", 14, "module[1].mass"),
+            ("mass = 2.0\n", "", 14, "module[1].com"),
+            ("velocity = 1.5\n", "", 12, "module[1].velocity"),
+        ] {
+            let e = parse(&NAMED.replacen(from, to, 1), "n.toml").unwrap_err();
+            assert_eq!(e.line, Some(line), "{to}: {e}");
+            if !field.is_empty() {
+                assert_eq!(e.field.as_deref(), Some(field), "{to}: {e}");
+            }
+        }
+        let e = parse(
+            &NAMED.replace("joint = \"fixed\"", "joint = \"fixed\"\ncontinuous = true"),
+            "n.toml",
+        )
+        .unwrap_err();
+        assert!(
+            e.message.contains("only a revolute joint can be continuous"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn limit_degrees_are_whole_when_the_radians_allow() {
+        assert_eq!(limit_degrees(std::f64::consts::PI), 180.0);
+        assert_eq!(limit_degrees(-2.0 * std::f64::consts::PI), -360.0);
+        assert_eq!(limit_degrees(170f64.to_radians()), 170.0);
+        // Not a rounded degree value: the exact conversion.
+        assert_eq!(limit_degrees(6.28318530718), 6.28318530718f64.to_degrees());
+        assert_eq!(limit_degrees(0.5), 0.5f64.to_degrees());
     }
 }
