@@ -904,3 +904,72 @@ fn joint_offsets_are_exported_by_joint_name_and_nothing_else_is_passed_off_as_on
         &["corrected more than joint offsets", "joint_a1.dx"],
     );
 }
+
+#[test]
+fn the_measurement_frame_is_exported_only_on_request() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = |name: &str| dir.path().join(name).to_str().unwrap().to_string();
+    let nominal = import_and_compare("ur5_like.urdf", "world", "tool0", dir.path());
+    let calibrated = path("framed.toml");
+    let frame = "[calibration]\nsolver = \"lm\"\n\n[calibration.frame]\nposition = [0.5, -0.2, 0.1]\norientation = [1.0, -2.0, 30.0]\n";
+    std::fs::write(&calibrated, format!("{}\n{frame}", robot_text(&nominal))).unwrap();
+    // "measurement frame → base link": x ↦ Rx(1°)·Ry(−2°)·Rz(30°)·x + p (PRY angles).
+    let axis = |v: Vector3<f64>, deg: f64| {
+        UnitQuaternion::from_axis_angle(&Unit::new_normalize(v), deg.to_radians())
+    };
+    let f = Isometry3::from_parts(
+        Translation3::new(0.5, -0.2, 0.1),
+        axis(Vector3::x(), 1.0) * axis(Vector3::y(), -2.0) * axis(Vector3::z(), 30.0),
+    );
+    let urdf = robot_text(&data("ur5_like.urdf"));
+    let c = chain(&urdf, "world", "tool0");
+    let angles = vec![true; 6];
+    let mut rng = ChaCha8Rng::seed_from_u64(12);
+    for (extra, framed) in [(None, false), (Some("--include-frame"), true)] {
+        let standalone = path(&format!("s{framed}.urdf"));
+        let patched = path(&format!("p{framed}.urdf"));
+        let mut args = vec!["export-urdf", calibrated.as_str(), "--out", standalone.as_str()];
+        args.extend(extra);
+        ok(mrrcal(&args));
+        let original = data("ur5_like.urdf");
+        let mut args = vec![
+            "export-urdf",
+            calibrated.as_str(),
+            "--urdf",
+            original.as_str(),
+            "--out",
+            patched.as_str(),
+        ];
+        args.extend(extra);
+        ok(mrrcal(&args));
+        let s = robot_text(&standalone);
+        let cs = chain(&s, "world", "tool0");
+        ok(mrrcal(&[
+            "import-urdf",
+            &patched,
+            "--base",
+            "world",
+            "--tip",
+            "tool0",
+            "--out",
+            &path("back.toml"),
+        ]));
+        for _ in 0..4 {
+            let q = random_q(&c, &mut rng);
+            let robot = fk(&nominal, &q, &angles);
+            let expected = if framed { f * robot } else { robot };
+            assert_same_pose(
+                &chain_product(&cs, &q),
+                &expected,
+                1e-12,
+                &format!("standalone, frame {framed}"),
+            );
+            assert_same_pose(
+                &fk(&path("back.toml"), &q, &angles),
+                &expected,
+                1e-9,
+                &format!("patched, frame {framed}"),
+            );
+        }
+    }
+}
