@@ -310,7 +310,7 @@ mod tests {
         let e = import(&two_links("    <axis xyz=\"0 0 0\"/>"), "x.urdf", None, None).unwrap_err();
         assert_eq!(
             (e.line, e.field.as_deref()),
-            (Some(4), Some("joint 'j'.axis")),
+            (Some(5), Some("joint 'j'.axis")),
             "{e}"
         );
         let e = import("<robot>\n  <link name=\"a\">\n</robot>\n", "x.urdf", None, None).unwrap_err();
@@ -322,8 +322,8 @@ mod tests {
     fn xacro_files_are_recognised_and_located() {
         for (text, line) in [
             (
-                "<robot xmlns:xacro=\"http://www.ros.org/wiki/xacro\" name=\"r\">\n</robot>",
-                1,
+                "<robot xmlns:xacro=\"http://www.ros.org/wiki/xacro\" name=\"r\">\n  <xacro:property name=\"a\" value=\"1\"/>\n</robot>",
+                2,
             ),
             (
                 "<robot name=\"r\">\n  <link name=\"${prefix}base\"/>\n</robot>",
@@ -342,6 +342,12 @@ mod tests {
                 "{e}"
             );
         }
+    }
+
+    #[test]
+    fn an_expanded_file_may_keep_the_xacro_declaration_and_marks_in_comments() {
+        let text = "<robot name=\"r\" xmlns:xacro=\"http://wiki.ros.org/xacro\">\n  <!-- <link name=\"${prefix}x\"/> $(arg y) -->\n  <link name=\"a\"/>\n  <link name=\"b\"/>\n  <joint name=\"j\" type=\"continuous\">\n    <parent link=\"a\"/>\n    <child link=\"b\"/>\n  </joint>\n</robot>\n";
+        assert!(import(text, "r.urdf", None, None).is_ok());
     }
 
     #[test]

@@ -133,8 +133,34 @@ fn line_of(text: &str, at: usize) -> usize {
         + 1
 }
 
-/// Marks of an unexpanded xacro file.
-const XACRO_MARKS: [&str; 4] = ["xmlns:xacro", "<xacro:", "${", "$("];
+/// Marks of unexpanded xacro in attribute values (and, in a file that is not even
+/// XML without its macros, anywhere in the text).
+const XACRO_MARKS: [&str; 3] = ["${", "$(", "<xacro:"];
+
+/// The xacro error at byte `at`.
+fn xacro_error(file: &str, text: &str, at: usize, mark: &str) -> InputError {
+    InputError::at(
+        file,
+        line_of(text, at),
+        None,
+        format!("is a xacro file: expand it first (xacro {file} > robot.urdf); found '{mark}'"),
+    )
+}
+
+/// The first unexpanded xacro in a parsed file: an element in the xacro namespace,
+/// or `${…}`/`$(…)` in an attribute value. (Files expanded by xacro keep the
+/// `xmlns:xacro` declaration and often `${…}` in comments: neither is a mark.)
+fn unexpanded_xacro(doc: &roxmltree::Document) -> Option<(usize, String)> {
+    doc.descendants().filter(Node::is_element).find_map(|n| {
+        let in_xacro = n.tag_name().namespace().is_some_and(|ns| ns.contains("xacro"));
+        if in_xacro {
+            return Some((n.range().start, format!("<xacro:{}>", n.tag_name().name())));
+        }
+        n.attributes()
+            .find_map(|a| ["${", "$("].into_iter().find(|m| a.value().contains(m)))
+            .map(|m| (n.range().start, m.to_string()))
+    })
+}
 
 type Node<'a, 'i> = roxmltree::Node<'a, 'i>;
 
@@ -216,20 +242,15 @@ impl Context<'_> {
 
 /// Read the kinematic subset of URDF `text` (named `file` in messages).
 pub(crate) fn read<'a>(text: &'a str, file: &'a str) -> Result<Description<'a>, InputError> {
-    if let Some((at, mark)) = XACRO_MARKS
-        .iter()
-        .filter_map(|m| text.find(m).map(|at| (at, *m)))
-        .min()
-    {
-        return Err(InputError::at(
-            file,
-            line_of(text, at),
-            None,
-            format!("is a xacro file: expand it first (xacro {file} > robot.urdf); found '{mark}'"),
-        ));
+    let doc = roxmltree::Document::parse(text).map_err(|e| {
+        match XACRO_MARKS.iter().filter_map(|m| text.find(m).map(|at| (at, *m))).min() {
+            Some((at, mark)) => xacro_error(file, text, at, mark),
+            None => InputError::at(file, e.pos().row as usize, None, format!("malformed URDF: {e}")),
+        }
+    })?;
+    if let Some((at, mark)) = unexpanded_xacro(&doc) {
+        return Err(xacro_error(file, text, at, &mark));
     }
-    let doc = roxmltree::Document::parse(text)
-        .map_err(|e| InputError::at(file, e.pos().row as usize, None, format!("malformed URDF: {e}")))?;
     let root = doc.root_element();
     if root.tag_name().name() != "robot" {
         return Err(InputError::at(
