@@ -243,7 +243,11 @@ impl Context<'_> {
 /// Read the kinematic subset of URDF `text` (named `file` in messages).
 pub(crate) fn read<'a>(text: &'a str, file: &'a str) -> Result<Description<'a>, InputError> {
     let doc = roxmltree::Document::parse(text).map_err(|e| {
-        match XACRO_MARKS.iter().filter_map(|m| text.find(m).map(|at| (at, *m))).min() {
+        match XACRO_MARKS
+            .iter()
+            .filter_map(|m| text.find(m).map(|at| (at, *m)))
+            .min()
+        {
             Some((at, mark)) => xacro_error(file, text, at, mark),
             None => InputError::at(file, e.pos().row as usize, None, format!("malformed URDF: {e}")),
         }
