@@ -626,7 +626,8 @@ const UNTYPED_PATH_MATRICES: &[&str] = &[
 ];
 /// Places where a key does not belong (or is already given), and such keys.
 const STRAY_PLACES: &[&str] = &["base.position", "module2.body", "target.points"];
-const STRAY_KEYS: &[&str] = &["foo = 1", "name = \"x\"", "body = [0.1, 0.2, 0.3]"];
+// (`name` is a module key since modules carry names: `label` is unknown everywhere.)
+const STRAY_KEYS: &[&str] = &["foo = 1", "label = \"x\"", "body = [0.1, 0.2, 0.3]"];
 const BAD_NAMES: &[&str] = &["name = 5", "name = [\"a\"]", "name = \"unterminated"];
 
 /// Three numbers, the one `at` being `v`.

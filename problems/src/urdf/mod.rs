@@ -59,9 +59,10 @@
 //! masses are summed and their centres of mass combined, expressed in module k's
 //! frame after its joint (the URDF child frame turned by `A_k` and the quarter turn).
 //!
-//! The reader ([`reader`]) keeps only the kinematic subset and counts what it skips;
-//! [`chain`] walks the tree; [`fold`] builds the modules; [`export`] writes a
-//! standalone URDF and [`patch`] writes the original file with calibrated origins.
+//! The reader (`reader.rs`) keeps only the kinematic subset and counts what it
+//! skips; `chain.rs` walks the tree; `fold.rs` builds the modules; [`export`] writes
+//! a standalone URDF, [`patch`] the original file with calibrated origins, and
+//! [`joint_offsets`] the joint zero offsets of a calibration.
 //!
 //! Standalone export ([`export`]) writes, per module in chain order, a joint whose
 //! origin is `Trans(b_s of the previous module)·R_s` (the base pose for the first) and
@@ -77,7 +78,7 @@ mod offsets;
 mod patch;
 mod reader;
 
-pub use export::export;
+pub use export::{export, PLACEHOLDER_DRIVE};
 pub use offsets::joint_offsets;
 pub use patch::{patch, Patched};
 

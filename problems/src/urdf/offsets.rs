@@ -126,3 +126,67 @@ fn yaml_key(name: &str) -> String {
         format!("\"{}\"", name.replace('\\', "\\\\").replace('"', "\\\""))
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::robot::CalibrationInfo;
+
+    /// Two revolute joints `j1`, `j2` and a prismatic `s3`, then the tool.
+    fn robot(identified: &[(&str, f64)]) -> Robot {
+        let text = "<robot name=\"r\">\n<link name=\"a\"/><link name=\"b\"/><link name=\"c\"/><link name=\"d\"/>\n\
+            <joint name=\"j1\" type=\"revolute\"><parent link=\"a\"/><child link=\"b\"/><axis xyz=\"0 0 1\"/><limit lower=\"-1\" upper=\"1\"/></joint>\n\
+            <joint name=\"j2\" type=\"continuous\"><origin xyz=\"0.3 0 0\"/><parent link=\"b\"/><child link=\"c\"/><axis xyz=\"0 1 0\"/></joint>\n\
+            <joint name=\"s3\" type=\"prismatic\"><origin xyz=\"0.2 0 0\"/><parent link=\"c\"/><child link=\"d\"/><axis xyz=\"1 0 0\"/><limit lower=\"0\" upper=\"0.1\"/></joint>\n</robot>\n";
+        let mut robot = crate::urdf::import(text, "r.urdf", None, None).unwrap().robot;
+        robot.calibration = Some(CalibrationInfo {
+            solver: "lm".into(),
+            identified: identified.iter().map(|(n, v)| (n.to_string(), *v)).collect(),
+            ..Default::default()
+        });
+        robot
+    }
+
+    #[test]
+    fn offsets_are_read_by_module_number_or_joint_name() {
+        let yaml = joint_offsets(
+            &robot(&[
+                ("m1.ds", 0.02),
+                ("j2.ds", -0.01),
+                ("s3.dz", 0.003),
+                ("j1.dx", 1e-13),
+                ("tool.dx", 0.001),
+                ("base.x", 0.5),
+            ]),
+            "cal.toml",
+        )
+        .unwrap();
+        assert!(
+            yaml.ends_with("joint_offsets:\n  j1: 0.02\n  j2: -0.01\n  s3: 0.003\n"),
+            "{yaml}"
+        );
+        assert!(
+            yaml.contains("# tool frame (not a joint offset): tool.dx = 0.001\n"),
+            "{yaml}"
+        );
+        assert!(
+            yaml.contains("# measurement frame (not a joint offset): base.x = 0.5\n"),
+            "{yaml}"
+        );
+    }
+
+    #[test]
+    fn corrections_that_are_not_offsets_are_named() {
+        let e = joint_offsets(
+            &robot(&[("m2.dx", 1e-3), ("s3.ds", 0.1), ("j1.ds", 0.2)]),
+            "cal.toml",
+        )
+        .unwrap_err();
+        assert!(e.message.contains("j2.dx = 0.001, s3.ds = 0.1"), "{e}");
+        let e = joint_offsets(&robot(&[("m9.ds", 0.1)]), "cal.toml").unwrap_err();
+        assert!(e.message.contains("'m9.ds': no such module"), "{e}");
+        let mut uncalibrated = robot(&[]);
+        uncalibrated.calibration = None;
+        assert!(joint_offsets(&uncalibrated, "cal.toml").is_err());
+    }
+}
