@@ -42,7 +42,7 @@ pub struct ExportUrdfArgs {
     /// With --urdf: the chain's tip link (default: the tool module's child link).
     #[arg(long, value_name = "LINK", requires = "urdf")]
     pub tip: Option<String>,
-    /// Compose the calibrated measurement frame ([calibration] frame) before the base.
+    /// Compose the measured transform "measurement frame → base link" (calibration.frame) before the base.
     #[arg(long)]
     pub include_frame: bool,
     /// URDF file to write.
