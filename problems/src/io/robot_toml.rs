@@ -241,16 +241,19 @@ pub fn parse(text: &str, file: &str) -> Result<Robot, InputError> {
         let drive = match (positive(&m.effort, "effort")?, positive(&m.velocity, "velocity")?) {
             (Some(effort), Some(velocity)) => Some(Drive { effort, velocity }),
             (None, None) => None,
-            (given, _) => {
-                let (span, missing) = match (given, &m.effort, &m.velocity) {
-                    (Some(_), Some(e), _) => (e.span(), "velocity"),
-                    (_, _, v) => (v.as_ref().map_or(spanned.span(), |v| v.span()), "effort"),
-                };
+            (Some(_), None) => {
                 return Err(check.error(
-                    span,
-                    &field(missing),
-                    format!("{missing} is missing: effort and velocity go together"),
-                ));
+                    m.effort.as_ref().map_or(spanned.span(), |e| e.span()),
+                    &field("velocity"),
+                    "velocity is missing: effort and velocity go together",
+                ))
+            }
+            (None, Some(_)) => {
+                return Err(check.error(
+                    m.velocity.as_ref().map_or(spanned.span(), |v| v.span()),
+                    &field("effort"),
+                    "effort is missing: effort and velocity go together",
+                ))
             }
         };
         if let Some(name) = &m.name {

@@ -20,6 +20,11 @@ pub struct Patched {
     pub notes: Vec<String>,
 }
 
+/// An origin within this (m, and per rotation-matrix entry) of the original keeps its
+/// text: above the rounding residue the import clears (1e-14), far below any
+/// calibration's correction.
+const UNCHANGED: f64 = 1e-13;
+
 /// Text edits: replace `range` with `text` (an empty range inserts).
 type Edit = (Range<usize>, String);
 
@@ -29,7 +34,7 @@ fn set_origin(joint: &Joint, new: &Rigid) -> Vec<Edit> {
         r: rpy_matrix(&joint.origin.rpy.value),
         t: Vector3::from(joint.origin.xyz.value),
     };
-    if (old.t - new.t).amax() <= 1e-15 && (old.r - new.r).amax() <= 1e-15 {
+    if (old.t - new.t).amax() <= UNCHANGED && (old.r - new.r).amax() <= UNCHANGED {
         return Vec::new();
     }
     let (xyz, rpy) = origin_values(new);
@@ -178,8 +183,8 @@ pub fn patch(
                     edits.extend(set_origin(&d.joints[*last], &prefix.inverse().then(&tool)));
                 }
                 None => {
-                    let identity =
-                        (tool.t.amax() <= 1e-15) && (tool.r - nalgebra::Matrix3::identity()).amax() <= 1e-15;
+                    let identity = tool.t.amax() <= UNCHANGED
+                        && (tool.r - nalgebra::Matrix3::identity()).amax() <= UNCHANGED;
                     if !identity {
                         let (xyz, rpy) = origin_values(&tool);
                         let link = format!("{}_calibrated", walk.tip);
