@@ -643,6 +643,17 @@ fn patched_urdf_differs_only_in_origins_and_has_the_calibrated_kinematics() {
         ("kuka_like.urdf", "floor", "flange", "5"),
     ] {
         let nominal = import_and_compare(file, base, tip, dir.path());
+        // The uncalibrated import patches nothing: the same bytes.
+        let same = path(&format!("{tip}-same.urdf"));
+        ok(mrrcal(&[
+            "export-urdf",
+            &nominal,
+            "--urdf",
+            &data(file),
+            "--out",
+            &same,
+        ]));
+        assert_eq!(robot_text(&same), robot_text(&data(file)), "{file} {tip}");
         // A "calibrated" robot: the truth of a simulation, every parameter changed.
         let sim = path(&format!("sim-{tip}"));
         ok(mrrcal(&[
