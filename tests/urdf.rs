@@ -12,6 +12,7 @@
 mod common;
 
 use common::{assert_bad_input, mrrcal, ok};
+use mrrcal_problems::rotation::pry_matrix;
 use nalgebra::{Isometry3, Translation3, Unit, UnitQuaternion, Vector3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -802,34 +803,33 @@ fn a_tool_tilt_and_a_marker_offset_are_calibrated_on_every_chain_kind() {
             &format!("{sim}/validation.csv"),
             "--solver",
             "lm",
+            "--frame",
+            "known",
             "--fix",
             &fixed.join(","),
             "--out",
             &cal,
         ]));
         let cal = robot_file(&cal);
-        for (suffix, truth) in [
-            ("dx", 0.0012),
-            ("dy", -0.0016),
-            ("dz", 0.0),
-            ("dp", tilt),
-            ("ds", -tilt / 2.0),
-        ] {
-            let v = identified(&cal, n, "tool", suffix);
-            assert!(
-                (v - truth).abs() < 2e-5,
-                "{file} tool.{suffix} = {v}, truth {truth}"
-            );
-        }
-        let stats = &cal.calibration.as_ref().unwrap().statistics;
-        let (before, after) = (
-            stats["validation_rms_position_before"],
-            stats["validation_rms_position_after"],
+        // The calibrated tool module is the truth's (angles compared as rotations:
+        // the solver may return them shifted by whole turns).
+        let (got, want) = (
+            cal.modules.last().unwrap(),
+            robot_file(&truth).modules.last().unwrap().clone(),
         );
         assert!(
-            before > 1e-3 && after < 5.0 * noise,
-            "{file}: validation RMS {before} → {after}"
+            (got.body - want.body).amax() < 2e-5
+                && (pry_matrix(&got.pry) - pry_matrix(&want.pry)).amax() < 2e-5,
+            "{file}: tool {:?} {:?}, truth {:?} {:?}",
+            got.body,
+            got.pry,
+            want.body,
+            want.pry
         );
+        // Validation poses at the noise level (the "before" is after the closed-form
+        // registration of the tool, which already finds most of it).
+        let after = cal.calibration.as_ref().unwrap().statistics["validation_rms_position_after"];
+        assert!(after < 5.0 * noise, "{file}: validation RMS {after}");
     }
 }
 
@@ -872,6 +872,10 @@ fn joint_offsets_are_exported_by_joint_name_and_nothing_else_is_passed_off_as_on
         &path("sim/data.csv"),
         "--solver",
         "lm",
+        "--frame",
+        "known",
+        "--tool",
+        "known",
         "--fix",
         &fixed.join(","),
         "--out",
@@ -894,7 +898,6 @@ fn joint_offsets_are_exported_by_joint_name_and_nothing_else_is_passed_off_as_on
     assert!((value("joint_a2") - 0.01).abs() < 1e-9, "{yaml}");
     assert!((value("track") - 0.003).abs() < 1e-9, "{yaml}");
     assert!(value("joint_a5").abs() < 1e-9, "{yaml}");
-    assert!(yaml.contains("# tool frame (not a joint offset):"), "{yaml}");
     // A calibration that corrected link lengths is not a set of joint offsets.
     ok(mrrcal(&[
         "simulate",

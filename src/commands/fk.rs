@@ -1,8 +1,8 @@
 //! `mrrcal fk --robot R --q 30,60,0.2`: tip pose as JSON.
 
 use super::parse_numbers;
+use crate::args::RobotArgs;
 use crate::error::CliError;
-use crate::inputs::load_robot;
 use clap::Args;
 use mrrcal_problems::joint::VariableKind;
 use mrrcal_problems::kinematics::Chain;
@@ -10,17 +10,18 @@ use mrrcal_problems::kinematics::Chain;
 /// Arguments of `fk`.
 #[derive(Args, Debug)]
 pub struct FkArgs {
-    /// Robot: built-in name (mrr1, mrr1-reconfigured, arm6) or TOML file.
-    #[arg(long)]
-    pub robot: String,
+    /// The robot.
+    #[command(flatten)]
+    pub robot: RobotArgs,
     /// Joint values q1..qK, comma-separated (degrees for angles, metres for slides).
     #[arg(long, allow_hyphen_values = true)]
     pub q: String,
 }
 
-/// Print `{"position":[..],"rotation":[[..],[..],[..]]}`.
+/// Print `{"position":[..],"rotation":[[..],[..],[..]]}`; a pose that overflows is an
+/// error (JSON has no infinity, and `null` would read as "absent").
 pub fn run(args: &FkArgs) -> Result<(), CliError> {
-    let robot = load_robot(&args.robot)?;
+    let robot = args.robot.source()?.load()?;
     let q = parse_numbers(&args.q, "--q")?;
     let kinds = robot.variable_kinds();
     if q.len() != kinds.len() {
@@ -40,6 +41,12 @@ pub fn run(args: &FkArgs) -> Result<(), CliError> {
         })
         .collect();
     let pose = Chain::new(&robot).tip(&q);
+    if !(pose.position.iter().all(|v| v.is_finite()) && pose.rotation.iter().all(|v| v.is_finite())) {
+        return Err(CliError::Usage(format!(
+            "--q: the tip pose of robot '{}' at these joint values is not finite (the kinematics overflow)",
+            robot.name
+        )));
+    }
     let clean = |v: f64| if v.abs() < 1e-15 { 0.0 } else { v };
     let json = serde_json::json!({
         "position": [clean(pose.position.x), clean(pose.position.y), clean(pose.position.z)],

@@ -3,7 +3,9 @@
 pub mod analyze;
 pub mod calibrate;
 pub mod compare;
+pub mod evaluate;
 pub mod fk;
+pub mod show;
 pub mod simulate;
 pub mod solvers;
 pub mod urdf;

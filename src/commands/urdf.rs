@@ -4,8 +4,9 @@
 //! name. The conventions are those of `mrrcal_problems::urdf` (docs/urdf.md).
 
 use crate::error::CliError;
-use crate::inputs::{load_robot, read_text};
+use crate::inputs::read_text;
 use crate::output::Outputs;
+use crate::setup::RobotSource;
 use clap::Args;
 use mrrcal_problems::io::robot_toml;
 use mrrcal_problems::joint::VariableKind;
@@ -144,7 +145,7 @@ pub fn import(args: &ImportUrdfArgs) -> Result<(), CliError> {
 
 /// Write a robot as URDF: standalone, or the original file patched.
 pub fn export(args: &ExportUrdfArgs) -> Result<(), CliError> {
-    let robot = load_robot(&args.robot)?;
+    let robot = RobotSource::Named(args.robot.clone()).load()?;
     let mut outputs = Outputs::new();
     match &args.urdf {
         Some(original) => {
@@ -183,7 +184,7 @@ pub fn export(args: &ExportUrdfArgs) -> Result<(), CliError> {
 
 /// Write the joint zero offsets of a calibrated robot as YAML.
 pub fn export_offsets(args: &ExportOffsetsArgs) -> Result<(), CliError> {
-    let robot = load_robot(&args.robot)?;
+    let robot = RobotSource::Named(args.robot.clone()).load()?;
     let yaml = urdf::joint_offsets(&robot, &args.robot)?;
     let mut outputs = Outputs::new();
     outputs.add(&args.out, yaml);

@@ -8,9 +8,11 @@
 //! thread count (the wall times, the date and the machine description are the only
 //! things left out).
 
+pub mod console;
 pub mod history_csv;
 pub mod markdown;
 pub mod plots;
+pub mod residuals;
 pub mod runs_csv;
 
 use crate::compare::Comparison;
