@@ -743,16 +743,6 @@ fn with_tool_error(nominal: &str, body: [f64; 3], pry: [f64; 3], path: &str) {
     std::fs::write(path, mrrcal_problems::io::robot_toml::write(&robot)).unwrap();
 }
 
-/// An identified correction by either name (`tool.dx` or `m7.dx`).
-fn identified(cal: &mrrcal_problems::robot::Robot, module: usize, name: &str, suffix: &str) -> f64 {
-    let c = cal.calibration.as_ref().unwrap();
-    c.identified
-        .get(&format!("{name}.{suffix}"))
-        .or_else(|| c.identified.get(&format!("m{module}.{suffix}")))
-        .copied()
-        .unwrap_or_else(|| panic!("{name}.{suffix} not identified: {:?}", c.identified))
-}
-
 #[test]
 fn a_tool_tilt_and_a_marker_offset_are_calibrated_on_every_chain_kind() {
     let dir = tempfile::tempdir().unwrap();
