@@ -39,6 +39,8 @@ pub enum Command {
     ImportUrdf(commands::urdf::ImportUrdfArgs),
     /// Write a (calibrated) robot as URDF.
     ExportUrdf(commands::urdf::ExportUrdfArgs),
+    /// Write the joint zero offsets of a calibrated robot by joint name (YAML).
+    ExportOffsets(commands::urdf::ExportOffsetsArgs),
 }
 
 /// Parse the arguments and run; returns the exit status. Every failure is one
@@ -127,5 +129,6 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
         Command::Show(args) => commands::show::run(&args),
         Command::ImportUrdf(args) => commands::urdf::import(&args),
         Command::ExportUrdf(args) => commands::urdf::export(&args),
+        Command::ExportOffsets(args) => commands::urdf::export_offsets(&args),
     }
 }

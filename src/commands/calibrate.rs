@@ -1,7 +1,9 @@
 //! `mrrcal calibrate`: identify Δg from measurements, write the calibrated robot.
 
 use crate::args::{Defaults, ModelArgs, RobotArgs};
-use crate::calibration_run::{calibrate_measured, calibrated_robot, uncertainty, BeforeAfter, CalibrationRun};
+use crate::calibration_run::{
+    calibrate_measured, calibrated_robot, uncertainty, BeforeAfter, CalibrationRun,
+};
 use crate::error::CliError;
 use crate::output::Outputs;
 use crate::report::console::{self, NoiseFloor};

@@ -137,6 +137,7 @@ pub fn run(args: &SimulateArgs) -> Result<(), CliError> {
                 .unwrap_or_default()
         ),
         version: VERSION.into(),
+        frame: None,
     });
     outputs.add(&data_path, measurements_csv::write(&sim.data, &robot));
     outputs.add(&validation_path, measurements_csv::write(&sim.validation, &robot));

@@ -32,7 +32,7 @@ impl RobotSource {
             RobotSource::Named(name) => load_named(name),
             RobotSource::Urdf { file, base, tip } => {
                 let text = read_text(file)?;
-                Ok(urdf::import(&text, file, base.as_deref(), tip.as_deref())?)
+                Ok(urdf::import(&text, file, base.as_deref(), tip.as_deref())?.robot)
             }
         }
     }

@@ -5,7 +5,9 @@ use super::InputError;
 use crate::io::measurements_csv::collinear;
 use crate::joint::{JointType, VariableKind};
 use crate::reconfiguration::PathMatrix;
-use crate::robot::{Base, CalibrationInfo, Module, Robot, Target};
+use crate::robot::{
+    Base, CalibrationInfo, Drive, FrameTransform, Inertial, Module, ModuleNames, Robot, Target,
+};
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -38,6 +40,14 @@ struct ModuleFile {
     body: Spanned<Vec<f64>>,
     pry: Option<Spanned<Vec<f64>>>,
     limits: Option<Spanned<Vec<Vec<f64>>>>,
+    name: Option<Spanned<String>>,
+    parent: Option<String>,
+    child: Option<String>,
+    continuous: Option<Spanned<bool>>,
+    mass: Option<Spanned<f64>>,
+    com: Option<Spanned<Vec<f64>>>,
+    effort: Option<Spanned<f64>>,
+    velocity: Option<Spanned<f64>>,
 }
 
 #[derive(Deserialize)]
@@ -52,9 +62,17 @@ struct ReconfigurationFile {
     path_matrix: Spanned<Vec<Vec<i64>>>,
 }
 
-#[derive(Deserialize, Serialize, Default)]
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct FrameFile {
+    position: Spanned<Vec<f64>>,
+    orientation: Option<Spanned<Vec<f64>>>,
+}
+
+#[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 struct CalibrationFile {
+    frame: Option<FrameFile>,
     #[serde(default)]
     solver: String,
     #[serde(default)]
@@ -142,6 +160,7 @@ pub fn parse(text: &str, file: &str) -> Result<Robot, InputError> {
         orientation: check.degrees(&parsed.base.orientation, "base.orientation")?,
     };
     let mut modules = Vec::with_capacity(parsed.module.len());
+    let mut names = BTreeMap::new();
     for (i, spanned) in parsed.module.iter().enumerate() {
         let m = spanned.get_ref();
         let joint = *m.joint.get_ref();
@@ -183,12 +202,85 @@ pub fn parse(text: &str, file: &str) -> Result<Robot, InputError> {
                 out
             }
         };
+        let continuous = match &m.continuous {
+            Some(c) if *c.get_ref() && joint != JointType::Revolute => {
+                return Err(check.error(
+                    c.span(),
+                    &field("continuous"),
+                    format!(
+                        "only a revolute joint can be continuous, not a {} joint",
+                        joint.as_str()
+                    ),
+                ))
+            }
+            Some(c) => *c.get_ref(),
+            None => false,
+        };
+        let positive = |v: &Option<Spanned<f64>>, f: &str| -> Result<Option<f64>, InputError> {
+            match v {
+                Some(x) if !(x.get_ref().is_finite() && *x.get_ref() >= 0.0) => Err(check.error(
+                    x.span(),
+                    &field(f),
+                    format!("{} is not a finite number >= 0", x.get_ref()),
+                )),
+                Some(x) => Ok(Some(*x.get_ref())),
+                None => Ok(None),
+            }
+        };
+        let inertial = match (positive(&m.mass, "mass")?, &m.com) {
+            (Some(mass), com) => Some(Inertial {
+                mass,
+                com: match com {
+                    Some(c) => Vector3::from(check.finite(c, &field("com"))?),
+                    None => Vector3::zeros(),
+                },
+            }),
+            (None, Some(c)) => return Err(check.error(c.span(), &field("com"), "com without mass")),
+            (None, None) => None,
+        };
+        let drive = match (positive(&m.effort, "effort")?, positive(&m.velocity, "velocity")?) {
+            (Some(effort), Some(velocity)) => Some(Drive { effort, velocity }),
+            (None, None) => None,
+            (Some(_), None) => {
+                return Err(check.error(
+                    m.effort.as_ref().map_or(spanned.span(), |e| e.span()),
+                    &field("velocity"),
+                    "velocity is missing: effort and velocity go together",
+                ))
+            }
+            (None, Some(_)) => {
+                return Err(check.error(
+                    m.velocity.as_ref().map_or(spanned.span(), |v| v.span()),
+                    &field("effort"),
+                    "effort is missing: effort and velocity go together",
+                ))
+            }
+        };
+        if let Some(name) = &m.name {
+            if let Some(before) = names.insert(name.get_ref().clone(), i + 1) {
+                return Err(check.error(
+                    name.span(),
+                    &field("name"),
+                    format!(
+                        "module name '{}' is also module {before}'s: names are unique",
+                        name.get_ref()
+                    ),
+                ));
+            }
+        }
         modules.push(Module {
             joint,
             body,
             pry,
             limits,
-            ..Default::default()
+            continuous,
+            names: ModuleNames {
+                name: m.name.as_ref().map(|n| n.get_ref().clone()),
+                parent: m.parent.clone(),
+                child: m.child.clone(),
+            },
+            inertial,
+            drive,
         });
     }
     let target = match &parsed.target {
@@ -228,14 +320,24 @@ pub fn parse(text: &str, file: &str) -> Result<Robot, InputError> {
             })?,
         ),
     };
-    let calibration = parsed.calibration.map(|c| CalibrationInfo {
-        solver: c.solver,
-        identified: c.identified,
-        statistics: c.statistics,
-        date: c.date,
-        dataset: c.dataset,
-        version: c.version,
-    });
+    let calibration = match parsed.calibration {
+        None => None,
+        Some(c) => Some(CalibrationInfo {
+            frame: match &c.frame {
+                None => None,
+                Some(f) => Some(FrameTransform {
+                    position: Vector3::from(check.finite(&f.position, "calibration.frame.position")?),
+                    orientation: check.degrees(&f.orientation, "calibration.frame.orientation")?,
+                }),
+            },
+            solver: c.solver,
+            identified: c.identified,
+            statistics: c.statistics,
+            date: c.date,
+            dataset: c.dataset,
+            version: c.version,
+        }),
+    };
     Ok(Robot {
         name: parsed.name.unwrap_or_else(|| "robot".into()),
         base,
@@ -250,13 +352,25 @@ pub fn parse(text: &str, file: &str) -> Result<Robot, InputError> {
 struct RobotOut<'a> {
     name: &'a str,
     base: BaseOut,
-    module: Vec<ModuleOut>,
+    module: Vec<ModuleOut<'a>>,
     #[serde(skip_serializing_if = "Option::is_none")]
     target: Option<TargetOut>,
     #[serde(skip_serializing_if = "Option::is_none")]
     reconfiguration: Option<ReconfigurationOut>,
     #[serde(skip_serializing_if = "Option::is_none")]
-    calibration: Option<CalibrationFile>,
+    calibration: Option<CalibrationOut>,
+}
+
+#[derive(Serialize)]
+struct CalibrationOut {
+    solver: String,
+    date: String,
+    dataset: String,
+    version: String,
+    identified: BTreeMap<String, f64>,
+    statistics: BTreeMap<String, f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    frame: Option<BaseOut>,
 }
 
 #[derive(Serialize)]
@@ -266,11 +380,28 @@ struct BaseOut {
 }
 
 #[derive(Serialize)]
-struct ModuleOut {
+struct ModuleOut<'a> {
+    #[serde(skip_serializing_if = "Option::is_none")]
+    name: Option<&'a str>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    parent: Option<&'a str>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    child: Option<&'a str>,
     joint: JointType,
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    continuous: bool,
     body: [f64; 3],
     pry: [f64; 3],
-    limits: Vec<[f64; 2]>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    limits: Option<Vec<[f64; 2]>>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    effort: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    velocity: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    mass: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    com: Option<[f64; 3]>,
 }
 
 #[derive(Serialize)]
@@ -287,6 +418,19 @@ fn to_degrees(v: &Vector3<f64>) -> [f64; 3] {
     [v.x.to_degrees(), v.y.to_degrees(), v.z.to_degrees()]
 }
 
+/// A limit angle (rad) in degrees as written: rounded to 12 significant digits when
+/// that reads back to within 1e-15 (relative) of the radians, so that π is 180 and
+/// not 180.00000000000003; the exact conversion otherwise.
+fn limit_degrees(rad: f64) -> f64 {
+    let exact = rad.to_degrees();
+    let rounded: f64 = format!("{exact:.11e}").parse().unwrap_or(exact);
+    if (rounded.to_radians() - rad).abs() <= 1e-15 * rad.abs() {
+        rounded
+    } else {
+        exact
+    }
+}
+
 /// Write a robot as TOML (angles in degrees), `[calibration]` included when present.
 pub fn write(robot: &Robot) -> String {
     let out = RobotOut {
@@ -299,18 +443,28 @@ pub fn write(robot: &Robot) -> String {
             .modules
             .iter()
             .map(|m| ModuleOut {
+                name: m.names.name.as_deref(),
+                parent: m.names.parent.as_deref(),
+                child: m.names.child.as_deref(),
                 joint: m.joint,
+                continuous: m.continuous,
                 body: m.body.into(),
                 pry: to_degrees(&m.pry),
-                limits: m
-                    .limits
-                    .iter()
-                    .zip(m.joint.variables())
-                    .map(|([lo, hi], kind)| match kind {
-                        VariableKind::Angle => [lo.to_degrees(), hi.to_degrees()],
-                        VariableKind::Length => [*lo, *hi],
-                    })
-                    .collect(),
+                // A continuous joint's sampling range is implied when it is the default.
+                limits: (!m.continuous || m.limits != Module::default_limits(m.joint)).then(|| {
+                    m.limits
+                        .iter()
+                        .zip(m.joint.variables())
+                        .map(|([lo, hi], kind)| match kind {
+                            VariableKind::Angle => [limit_degrees(*lo), limit_degrees(*hi)],
+                            VariableKind::Length => [*lo, *hi],
+                        })
+                        .collect()
+                }),
+                effort: m.drive.map(|d| d.effort),
+                velocity: m.drive.map(|d| d.velocity),
+                mass: m.inertial.map(|i| i.mass),
+                com: m.inertial.map(|i| i.com.into()),
             })
             .collect(),
         target: robot.target.as_ref().map(|t| TargetOut {
@@ -319,7 +473,11 @@ pub fn write(robot: &Robot) -> String {
         reconfiguration: robot.reconfiguration.as_ref().map(|p| ReconfigurationOut {
             path_matrix: p.rows().to_vec(),
         }),
-        calibration: robot.calibration.as_ref().map(|c| CalibrationFile {
+        calibration: robot.calibration.as_ref().map(|c| CalibrationOut {
+            frame: c.frame.map(|f| BaseOut {
+                position: f.position.into(),
+                orientation: to_degrees(&f.orientation),
+            }),
             solver: c.solver.clone(),
             date: c.date.clone(),
             dataset: c.dataset.clone(),
@@ -400,5 +558,93 @@ mod tests {
         let e = read_with("[base]\n", "[base] x\n").unwrap_err();
         assert_eq!(e.line, Some(3), "{e}");
         assert!(!e.message.is_empty() && !e.message.contains('\n'), "{e}");
+    }
+
+    const NAMED: &str = "name = \"arm\"\n[base]\nposition = [0.0, 0.0, 0.0]\n\n[[module]]\nname = \"j1\"\nparent = \"world\"\nchild = \"l1\"\njoint = \"revolute\"\ncontinuous = true\nbody = [0.1, 0.0, 0.0]\neffort = 50.0\nvelocity = 1.5\nmass = 2.0\ncom = [0.05, 0.0, 0.01]\n\n[[module]]\nname = \"tool\"\njoint = \"fixed\"\nbody = [0.0, 0.0, 0.1]\n";
+
+    #[test]
+    fn names_continuity_drives_masses_and_the_frame_round_trip() {
+        let mut robot = parse(NAMED, "n.toml").unwrap();
+        let m = &robot.modules[0];
+        assert_eq!(
+            (
+                m.names.name.as_deref(),
+                m.names.parent.as_deref(),
+                m.names.child.as_deref()
+            ),
+            (Some("j1"), Some("world"), Some("l1"))
+        );
+        assert!(m.continuous && m.limits == Module::default_limits(JointType::Revolute));
+        assert_eq!(
+            m.drive,
+            Some(Drive {
+                effort: 50.0,
+                velocity: 1.5
+            })
+        );
+        assert_eq!(
+            m.inertial,
+            Some(Inertial {
+                mass: 2.0,
+                com: Vector3::new(0.05, 0.0, 0.01)
+            })
+        );
+        robot.calibration = Some(CalibrationInfo {
+            frame: Some(FrameTransform {
+                position: Vector3::new(1.0, -2.0, 0.5),
+                orientation: Vector3::new(0.1, -0.2, 0.3),
+            }),
+            ..Default::default()
+        });
+        let text = write(&robot);
+        // A continuous joint's default sampling range is not written.
+        assert!(
+            !text.contains("limits = [[-180.0, 180.0]]") && text.contains("continuous = true"),
+            "{text}"
+        );
+        let back = parse(&text, "w.toml").unwrap();
+        assert_eq!(back.modules, robot.modules);
+        let (f, g) = (
+            robot.calibration.unwrap().frame.unwrap(),
+            back.calibration.unwrap().frame.unwrap(),
+        );
+        assert_eq!(f.position, g.position);
+        assert!((f.orientation - g.orientation).amax() < 1e-15);
+    }
+
+    #[test]
+    fn bad_names_and_mass_keys_are_located() {
+        for (from, to, line, field) in [
+            ("name = \"tool\"", "name = \"j1\"", 18, "module[2].name"),
+            ("continuous = true", "continuous = true\njoint_ = 1", 11, ""),
+            ("mass = 2.0", "mass = -2.0", 14, "module[1].mass"),
+            ("mass = 2.0\n", "", 14, "module[1].com"),
+            ("velocity = 1.5\n", "", 12, "module[1].velocity"),
+        ] {
+            let e = parse(&NAMED.replacen(from, to, 1), "n.toml").unwrap_err();
+            assert_eq!(e.line, Some(line), "{to}: {e}");
+            if !field.is_empty() {
+                assert_eq!(e.field.as_deref(), Some(field), "{to}: {e}");
+            }
+        }
+        let e = parse(
+            &NAMED.replace("joint = \"fixed\"", "joint = \"fixed\"\ncontinuous = true"),
+            "n.toml",
+        )
+        .unwrap_err();
+        assert!(
+            e.message.contains("only a revolute joint can be continuous"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn limit_degrees_are_whole_when_the_radians_allow() {
+        assert_eq!(limit_degrees(std::f64::consts::PI), 180.0);
+        assert_eq!(limit_degrees(-2.0 * std::f64::consts::PI), -360.0);
+        assert_eq!(limit_degrees(170f64.to_radians()), 170.0);
+        // Not a rounded degree value: the exact conversion.
+        assert_eq!(limit_degrees(6.28318530718), 6.28318530718f64.to_degrees());
+        assert_eq!(limit_degrees(0.5), 0.5f64.to_degrees());
     }
 }
