@@ -8,9 +8,8 @@
 
 use crate::error::SolverError;
 use crate::evaluation::{Counters, Evaluator};
-use crate::linear::LinearModelSource;
 use crate::options::{OptionMap, OptionReader, OptionSpec};
-use crate::problem::{Blocks, Jacobian, Merit, Vector};
+use crate::problem::{Blocks, Jacobian, LinearModelSource, Merit, Vector};
 use crate::record::{RunRecord, Termination, TerminationStatus};
 use std::time::Instant;
 
@@ -151,7 +150,7 @@ pub fn run_backend<B: Backend, P: Solvable>(
 
 #[cfg(test)]
 mod tests {
-    use crate::linear::{JacobianModel, LinearConfig, LinearModelSource};
+    use crate::problem::{JacobianModel, LinearConfig, LinearModelSource};
     use crate::options::OptionMap;
     use crate::problem::{Blocks, Jacobian, Matrix, Merit, ProblemError, Residuals, Vector};
     use crate::{error::SolverError, record::TerminationStatus, registry};

@@ -6,7 +6,7 @@
 //! as one residual evaluation. It also keeps the per-iteration history, with the cost
 //! computed by the framework (½‖r‖²) whatever the back end minimises.
 
-use crate::linear::{LinearModel, Linearization};
+use crate::problem::linear_model::{LinearModel, Linearization};
 use crate::problem::{half_squared_norm, Jacobian, Matrix, Merit, ProblemError, Residuals, Vector};
 use crate::record::IterationRecord;
 use std::sync::atomic::{AtomicUsize, Ordering};

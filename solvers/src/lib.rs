@@ -3,7 +3,7 @@
 //! Generic least-squares and scalar-cost problems, and interchangeable back ends that
 //! solve them. This crate knows nothing of robots: a problem is a residual vector
 //! r(x) with, as capabilities, its Jacobian, a merit function, residual blocks and a
-//! linearised model (see [`problem`], [`linear::LinearModelSource`]).
+//! linearised model (see [`problem`], [`problem::LinearModelSource`]).
 //!
 //! Every back end is a folder with a [`backend::Backend`] implementation, evaluates
 //! the problem only through the counting [`evaluation::Evaluator`], and returns a

@@ -60,11 +60,13 @@
 //! outcome's diagnostics are the last record's extras; a note says when J was
 //! rank-deficient at some iteration.
 
-pub mod model;
 mod pseudo_inverse;
 mod rms;
 
-pub use model::*;
+pub use crate::problem::linear_model::{
+    Compensation, ErrorCalculation, ErrorModel, JacobianModel, LinearConfig, LinearModel, LinearModelSource,
+    Linearization, RowKind,
+};
 pub use pseudo_inverse::{pseudo_inverse_solve, PseudoInverseSolution};
 pub use rms::{pose_error_rms, PoseErrorRms};
 

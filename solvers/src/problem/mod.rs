@@ -3,13 +3,18 @@
 //! A problem implements only what it can provide: [`Residuals`] (a residual vector
 //! r(x)), [`Jacobian`] (∂r/∂x), [`Merit`] (its own scalar figure of merit, when it
 //! has one that is not ½‖r‖²), [`Blocks`] (independent residual blocks that can be
-//! restricted to a subset). Nothing here knows what the parameters mean.
+//! restricted to a subset), and [`LinearModelSource`] (a linearised model the thesis's
+//! conventional method identifies and compensates, [`linear_model`]). Nothing here
+//! knows what the parameters mean.
 //!
 //! The framework's cost convention, used for every number reported, is
 //! `cost(x) = ½‖r(x)‖²` (the convention of MINPACK/levenberg-marquardt and Ceres).
 
 use nalgebra::{DMatrix, DVector};
 use thiserror::Error;
+
+pub mod linear_model;
+pub use linear_model::{JacobianModel, LinearConfig, LinearModel, LinearModelSource};
 
 /// Dense parameter or residual vector.
 pub type Vector = DVector<f64>;
