@@ -9,18 +9,75 @@
 use crate::problem::linear_model::{LinearModel, Linearization};
 use crate::problem::{half_squared_norm, Jacobian, Matrix, Merit, ProblemError, Residuals, Vector};
 use crate::record::IterationRecord;
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::Mutex;
+use std::time::{Duration, Instant};
 
 /// Evaluation counters, shared by every [`Evaluator`] of one run (a back end may
 /// evaluate restricted sub-problems, e.g. the GA's Monte Carlo loop 3).
+///
+/// They also hold the run's time budget (`max-seconds`): once it is spent, every
+/// counted evaluation is refused with a [`ProblemError`] (a back end treats it as a
+/// failed evaluation and stops soon), and the framework reports the run as
+/// `budget-exhausted`. Back ends with their own loop also stop at the next iteration
+/// ([`Evaluator::out_of_time`]).
 #[derive(Debug, Default)]
 pub struct Counters {
     residual: AtomicUsize,
     jacobian: AtomicUsize,
+    deadline: Option<(Instant, f64)>,
+    timed_out: AtomicBool,
 }
 
 impl Counters {
+    /// Counters of a run with a wall-time budget of `seconds` from now (0: none).
+    pub fn with_time_limit(seconds: f64) -> Self {
+        let deadline = Duration::try_from_secs_f64(seconds)
+            .ok()
+            .filter(|limit| !limit.is_zero())
+            .and_then(|limit| Instant::now().checked_add(limit))
+            .map(|at| (at, seconds));
+        Counters {
+            deadline,
+            ..Counters::default()
+        }
+    }
+
+    /// Whether the time budget is spent (remembered once seen).
+    pub fn out_of_time(&self) -> bool {
+        if self.timed_out.load(Ordering::Relaxed) {
+            return true;
+        }
+        let spent = self.deadline.is_some_and(|(at, _)| Instant::now() >= at);
+        if spent {
+            self.timed_out.store(true, Ordering::Relaxed);
+        }
+        spent
+    }
+
+    /// Time left of the budget (`None`: no budget).
+    pub fn remaining(&self) -> Option<Duration> {
+        self.deadline
+            .map(|(at, _)| at.saturating_duration_since(Instant::now()))
+    }
+
+    /// Whether the time budget was found spent during the run.
+    pub fn timed_out(&self) -> bool {
+        self.timed_out.load(Ordering::Relaxed)
+    }
+
+    /// Count one evaluation in `counter`, or refuse it when the time budget is spent.
+    fn count(&self, counter: &AtomicUsize) -> Result<(), ProblemError> {
+        if self.out_of_time() {
+            let seconds = self.deadline.map_or(0.0, |(_, s)| s);
+            return Err(ProblemError::Evaluation(format!(
+                "time limit {seconds} s reached: evaluation refused"
+            )));
+        }
+        counter.fetch_add(1, Ordering::Relaxed);
+        Ok(())
+    }
+
     /// Residual (and cost, and merit) evaluations so far.
     pub fn residual_evaluations(&self) -> usize {
         self.residual.load(Ordering::Relaxed)
@@ -77,6 +134,11 @@ impl<'a, P: Residuals> Evaluator<'a, P> {
         self.counters
     }
 
+    /// Whether the run's time budget is spent: a back end's loop stops when it is.
+    pub fn out_of_time(&self) -> bool {
+        self.counters.out_of_time()
+    }
+
     /// Number of parameters.
     pub fn num_params(&self) -> usize {
         self.problem.num_params()
@@ -89,7 +151,7 @@ impl<'a, P: Residuals> Evaluator<'a, P> {
 
     /// r(x), counted.
     pub fn residuals(&self, x: &Vector) -> Result<Vector, ProblemError> {
-        self.counters.residual.fetch_add(1, Ordering::Relaxed);
+        self.counters.count(&self.counters.residual)?;
         self.problem.residuals(x)
     }
 
@@ -140,7 +202,7 @@ impl<'a, P: Residuals> Evaluator<'a, P> {
 impl<P: Jacobian> Evaluator<'_, P> {
     /// J(x), counted.
     pub fn jacobian(&self, x: &Vector) -> Result<Matrix, ProblemError> {
-        self.counters.jacobian.fetch_add(1, Ordering::Relaxed);
+        self.counters.count(&self.counters.jacobian)?;
         self.problem.jacobian(x)
     }
 }
@@ -148,7 +210,7 @@ impl<P: Jacobian> Evaluator<'_, P> {
 impl<P: Merit> Evaluator<'_, P> {
     /// The problem's merit function, counted as one residual evaluation.
     pub fn merit(&self, x: &Vector) -> Result<f64, ProblemError> {
-        self.counters.residual.fetch_add(1, Ordering::Relaxed);
+        self.counters.count(&self.counters.residual)?;
         self.problem.merit(x)
     }
 
@@ -176,7 +238,7 @@ impl<'a, M: LinearModel> CountedLinearModel<'a, M> {
 
     /// ΔX and J, counted.
     pub fn linearize(&mut self) -> Result<Linearization, ProblemError> {
-        self.counters.residual.fetch_add(1, Ordering::Relaxed);
+        self.counters.count(&self.counters.residual)?;
         self.counters.jacobian.fetch_add(1, Ordering::Relaxed);
         self.model.linearize()
     }

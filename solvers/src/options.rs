@@ -130,6 +130,25 @@ impl<'a> OptionReader<'a> {
         Ok(value)
     }
 
+    /// An optional finite f64: `None` unless given (listed with the default
+    /// `absent`, recorded as used only when given).
+    pub fn optional_f64(&mut self, name: &str, absent: &str, help: &str) -> Result<Option<f64>, SolverError> {
+        let full = self.full_name(name);
+        self.specs.push(OptionSpec {
+            name: full.clone(),
+            default: absent.to_string(),
+            help: help.to_string(),
+        });
+        let Some(text) = self.given.get(&full).cloned() else {
+            return Ok(None);
+        };
+        self.used.insert(full, text.clone());
+        match text.trim().parse::<f64>() {
+            Ok(value) if value.is_finite() => Ok(Some(value)),
+            _ => Err(self.invalid(name, &text, "must be a finite number")),
+        }
+    }
+
     /// A whole number within `[min, max]`.
     pub fn usize_in(
         &mut self,

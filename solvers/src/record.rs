@@ -11,7 +11,10 @@ use std::collections::BTreeMap;
 pub enum TerminationStatus {
     /// A convergence test of the back end was met (tolerance, fitness limit, …).
     Converged,
-    /// The iteration or evaluation budget ran out first.
+    /// A convergence test was met with parameters on a bound of the box (within
+    /// 1e-12 of its width): the minimum in the box, possibly not the problem's.
+    AtBound,
+    /// The iteration, evaluation or time budget (`max-seconds`) ran out first.
     BudgetExhausted,
     /// No further progress possible although no convergence test was met
     /// (e.g. the step became too small at a non-stationary point).
@@ -27,6 +30,7 @@ impl TerminationStatus {
     pub fn as_str(self) -> &'static str {
         match self {
             TerminationStatus::Converged => "converged",
+            TerminationStatus::AtBound => "at-bound",
             TerminationStatus::BudgetExhausted => "budget-exhausted",
             TerminationStatus::Stalled => "stalled",
             TerminationStatus::Diverged => "diverged",
@@ -131,6 +135,38 @@ pub struct RunRecord {
 }
 
 impl RunRecord {
+    /// Whether the result is a model one may use: the run did not diverge or fail
+    /// numerically, and its final cost is finite and no higher than the start's.
+    /// (`at-bound`, `stalled` and `budget-exhausted` results are usable: the best
+    /// point found; the status says how far to trust it.)
+    pub fn is_usable(&self) -> bool {
+        !matches!(
+            self.termination.status,
+            TerminationStatus::Diverged | TerminationStatus::NumericalError
+        ) && self.final_cost.is_finite()
+            && self.final_cost <= self.initial_cost
+    }
+
+    /// One line in the manner of Ceres's `Summary::BriefReport`: back end, status,
+    /// iterations, evaluations, costs, time and the termination message, e.g.
+    /// `lm: converged after 7 iterations (8 residual, 7 Jacobian evaluations), cost
+    /// 1.2e1 -> 3.4e-5 in 0.002 s: gtol reached …`.
+    pub fn brief(&self) -> String {
+        format!(
+            "{}: {} after {} iterations ({} residual, {} Jacobian evaluations), cost {:.3e} -> {:.3e} \
+             in {:.3} s: {}",
+            self.solver,
+            self.termination.status.as_str(),
+            self.iterations,
+            self.residual_evaluations,
+            self.jacobian_evaluations,
+            self.initial_cost,
+            self.final_cost,
+            self.solve_seconds,
+            self.termination.message
+        )
+    }
+
     /// The record with its wall time zeroed: identical inputs and seed give
     /// byte-identical serialisations of this.
     pub fn without_timing(&self) -> RunRecord {

@@ -1,6 +1,6 @@
 //! The back ends by name: `--solver NAME` and `mrrcal solvers`.
 
-use crate::backend::{option_specs, read_options, run_backend, Backend, Solvable};
+use crate::backend::{option_specs, read_options, run_backend, Backend, Solvable, Start};
 use crate::error::SolverError;
 use crate::options::{OptionMap, OptionSpec};
 use crate::problem::Vector;
@@ -92,7 +92,8 @@ pub fn validate(name: &str, given: &OptionMap) -> Result<OptionMap, SolverError>
     dispatch!(name, B => read_options::<B>(given).map(|(_, used)| used))
 }
 
-/// Run back end `name` on `problem` from `x0` with random seed `seed`.
+/// Run back end `name` on `problem` from `x0` with random seed `seed`, in the
+/// default box ([`crate::bounds::Bounds::default_around`] the start).
 pub fn run<P: Solvable>(
     name: &str,
     given: &OptionMap,
@@ -100,5 +101,15 @@ pub fn run<P: Solvable>(
     x0: &Vector,
     seed: u64,
 ) -> Result<RunRecord, SolverError> {
-    dispatch!(name, B => run_backend::<B, P>(given, problem, x0, seed))
+    run_from(name, given, problem, Start::new(x0, seed))
+}
+
+/// Run back end `name` on `problem` from `start` (start point, the set-up's box, seed).
+pub fn run_from<P: Solvable>(
+    name: &str,
+    given: &OptionMap,
+    problem: &P,
+    start: Start,
+) -> Result<RunRecord, SolverError> {
+    dispatch!(name, B => run_backend::<B, P>(given, problem, start))
 }

@@ -7,7 +7,7 @@ mod ga_support;
 
 use common::{Misra1a, Rosenbrock};
 use ga_support::Grouped;
-use mrrcal_solvers::backend::{read_options, run_backend};
+use mrrcal_solvers::backend::{read_options, run_backend, Start};
 use mrrcal_solvers::bounds::Bounds;
 use mrrcal_solvers::error::SolverError;
 use mrrcal_solvers::evaluation::{CostKind, Counters, Evaluator};
@@ -124,7 +124,7 @@ fn rosenbrock_record(seed: u64) -> RunRecord {
         ("migration-interval", "5"),
         ("selection", "tournament"),
     ]);
-    run_backend::<Ga, _>(&given, &Rosenbrock, &Rosenbrock::start(), seed).unwrap()
+    run_backend::<Ga, _>(&given, &Rosenbrock, Start::new(&Rosenbrock::start(), seed)).unwrap()
 }
 
 fn serialized(record: &RunRecord) -> String {
@@ -148,7 +148,7 @@ fn thread_count_does_not_change_the_result() {
             .num_threads(threads)
             .build()
             .unwrap();
-        pool.install(|| run_backend::<Ga, _>(&given, &problem, &Misra1a::start2(), 9).unwrap())
+        pool.install(|| run_backend::<Ga, _>(&given, &problem, Start::new(&Misra1a::start2(), 9)).unwrap())
     };
     assert_eq!(serialized(&run(1)), serialized(&run(2)));
 }
@@ -177,8 +177,7 @@ fn invalid_options_are_rejected_before_any_work() {
     let err = run_backend::<Ga, _>(
         &misra1a_monte_carlo(&[("configurations", "15")]),
         &misra1a(),
-        &Misra1a::start2(),
-        1,
+        Start::new(&Misra1a::start2(), 1),
     )
     .unwrap_err();
     assert!(
@@ -186,19 +185,28 @@ fn invalid_options_are_rejected_before_any_work() {
             if option == "configurations" && reason.contains("14")),
         "{err:?}"
     );
-    // Options built by hand are checked too.
-    let counters = Counters::default();
-    let evaluator = Evaluator::new(&Rosenbrock, &counters);
-    let objective = |x: &Vector| evaluator.cost(x);
-    let bad = ga::Options {
-        elite: 60,
-        ..ga::Options::default()
-    };
-    assert!(matches!(
-        minimize(&evaluator, &objective, &square(1.0), &[], &bad, 0),
-        Err(SolverError::InvalidOption { .. })
-    ));
-    assert_eq!(counters.residual_evaluations(), 0);
+    // Every count is bounded, and so are the products that size the population and
+    // the evaluation budget: no allocation abort, no capacity overflow.
+    for huge in ["1000000000000", "18446744073709551615"] {
+        let error = read_options::<Ga>(&options(&[("population", huge)])).unwrap_err();
+        assert!(error.to_string().contains("[2, 1000000]"), "{error}");
+    }
+    let product = read_options::<Ga>(&options(&[("population", "1000"), ("subpopulations", "1001")]));
+    assert!(
+        matches!(&product, Err(SolverError::InvalidOption { option, reason, .. })
+            if option == "population" && reason.contains("1000000 individuals")),
+        "{product:?}"
+    );
+    let budget = read_options::<Ga>(&options(&[
+        ("population", "1000000"),
+        ("generations", "1000000000"),
+    ]));
+    assert!(
+        matches!(&budget, Err(SolverError::InvalidOption { option, .. }) if option == "generations"),
+        "{budget:?}"
+    );
+    assert_eq!(invalid(&[("generations", "18446744073709551615")]), "generations");
+    assert_eq!(invalid(&[("runs", "1000000000")]), "runs");
 }
 
 #[test]
@@ -293,7 +301,7 @@ fn recompute_loop2<P: Merit>(
 fn loop2_stops_when_the_running_mean_is_stable() {
     let given = misra1a_monte_carlo(&[("runs", "12"), ("mean-tolerance", "1.0")]);
     let (ga_options, _) = read_options::<Ga>(&given).unwrap();
-    let record = run_backend::<Ga, _>(&given, &misra1a(), &Misra1a::start2(), 21).unwrap();
+    let record = run_backend::<Ga, _>(&given, &misra1a(), Start::new(&Misra1a::start2(), 21)).unwrap();
     let (runs, mean, generations) = recompute_loop2(&misra1a(), &ga_options, 21, 0);
     assert!(
         (2..12).contains(&runs),
@@ -318,7 +326,7 @@ fn loop2_stops_when_the_running_mean_is_stable() {
 
     // Without a reachable tolerance the budget of runs is used up.
     let given = misra1a_monte_carlo(&[("runs", "3"), ("mean-tolerance", "0")]);
-    let record = run_backend::<Ga, _>(&given, &misra1a(), &Misra1a::start2(), 21).unwrap();
+    let record = run_backend::<Ga, _>(&given, &misra1a(), Start::new(&Misra1a::start2(), 21)).unwrap();
     assert_eq!(record.termination.status, TerminationStatus::BudgetExhausted);
     assert_eq!(record.diagnostics["monte-carlo-runs"], 3.0);
 }
@@ -327,7 +335,7 @@ fn loop2_stops_when_the_running_mean_is_stable() {
 fn loop3_averages_the_means_of_disjoint_restricted_problems() {
     let given = misra1a_monte_carlo(&[("configurations", "2")]);
     let (ga_options, _) = read_options::<Ga>(&given).unwrap();
-    let record = run_backend::<Ga, _>(&given, &misra1a(), &Misra1a::start2(), 4).unwrap();
+    let record = run_backend::<Ga, _>(&given, &misra1a(), Start::new(&Misra1a::start2(), 4)).unwrap();
     let groups = split_blocks(14, 2, 4);
     let mut all: Vec<usize> = groups.concat();
     all.sort_unstable();
@@ -361,7 +369,7 @@ fn linear_initialisation_seeds_the_population_with_the_linear_result() {
             ("generations", "1"),
             ("init", init),
         ]);
-        run_backend::<Ga, _>(&given, &problem, &Misra1a::start2(), 2).unwrap()
+        run_backend::<Ga, _>(&given, &problem, Start::new(&Misra1a::start2(), 2)).unwrap()
     };
     let seeded = run("linear");
     // The linear method (Gauss–Newton here) reaches the least-squares solution, and

@@ -6,7 +6,7 @@ mod ga_support;
 
 use common::{log_relative_error, Misra1a};
 use ga_support::Grouped;
-use mrrcal_solvers::backend::{read_options, run_backend};
+use mrrcal_solvers::backend::{read_options, run_backend, Start};
 use mrrcal_solvers::error::SolverError;
 use mrrcal_solvers::ga_lm::GaLm;
 use mrrcal_solvers::options::OptionMap;
@@ -34,7 +34,7 @@ fn misra1a_reaches_the_certified_values_and_phases_add_up() {
         ("ga.generations", "40"),
     ]);
     // NIST start 1 is far from the solution; the GA does not use it.
-    let record = run_backend::<GaLm, _>(&given, &misra1a(), &Misra1a::start1(), 8).unwrap();
+    let record = run_backend::<GaLm, _>(&given, &misra1a(), Start::new(&Misra1a::start1(), 8)).unwrap();
     assert_eq!(
         record.termination.status,
         TerminationStatus::Converged,

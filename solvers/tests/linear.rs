@@ -4,7 +4,7 @@
 mod common;
 
 use common::{log_relative_error, Misra1a, Rosenbrock};
-use mrrcal_solvers::backend::{option_specs, read_options, run_backend, Solvable, SolverOutcome};
+use mrrcal_solvers::backend::{option_specs, read_options, run_backend, Solvable, SolverOutcome, Start};
 use mrrcal_solvers::error::SolverError;
 use mrrcal_solvers::evaluation::{CountedLinearModel, Counters, Evaluator};
 use mrrcal_solvers::linear::{
@@ -12,7 +12,7 @@ use mrrcal_solvers::linear::{
     LinearModelSource, Linearization, Options, RowKind, DIVERGENCE_FACTOR,
 };
 use mrrcal_solvers::options::{OptionMap, OptionReader};
-use mrrcal_solvers::problem::{Blocks, Jacobian, Matrix, Merit, ProblemError, Residuals, Vector};
+use mrrcal_solvers::problem::{Jacobian, Matrix, ProblemError, Residuals, Vector};
 use mrrcal_solvers::record::{IterationRecord, RunRecord, TerminationStatus};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -192,7 +192,8 @@ fn assert_counts_and_history(record: &RunRecord) {
 #[test]
 fn misra1a_from_nist_start_2_reaches_certified_values() {
     let problem = Misra1a::new();
-    let record = run_backend::<Linear, _>(&OptionMap::new(), &problem, &Misra1a::start2(), 0).unwrap();
+    let record =
+        run_backend::<Linear, _>(&OptionMap::new(), &problem, Start::new(&Misra1a::start2(), 0)).unwrap();
     assert_eq!(
         record.termination.status,
         TerminationStatus::Converged,
@@ -223,7 +224,12 @@ fn misra1a_from_nist_start_2_reaches_certified_values() {
 
 #[test]
 fn rosenbrock_gauss_newton_converges_to_one_one() {
-    let record = run_backend::<Linear, _>(&OptionMap::new(), &Rosenbrock, &Rosenbrock::start(), 0).unwrap();
+    let record = run_backend::<Linear, _>(
+        &OptionMap::new(),
+        &Rosenbrock,
+        Start::new(&Rosenbrock::start(), 0),
+    )
+    .unwrap();
     assert_eq!(
         record.termination.status,
         TerminationStatus::Converged,
@@ -244,8 +250,9 @@ fn rosenbrock_gauss_newton_converges_to_one_one() {
 
 /// Relaxation 0.5 on `problem` from `x0` converges to `solution`, in more iterations than 1.
 fn check_relaxation<P: Solvable>(name: &str, problem: &P, x0: &Vector, solution: &Vector) {
-    let full = run_backend::<Linear, _>(&OptionMap::new(), problem, x0, 0).unwrap();
-    let half = run_backend::<Linear, _>(&options(&[("relaxation", "0.5")]), problem, x0, 0).unwrap();
+    let full = run_backend::<Linear, _>(&OptionMap::new(), problem, Start::new(x0, 0)).unwrap();
+    let half =
+        run_backend::<Linear, _>(&options(&[("relaxation", "0.5")]), problem, Start::new(x0, 0)).unwrap();
     for record in [&full, &half] {
         assert_eq!(record.termination.status, TerminationStatus::Converged, "{name}");
         let x = Vector::from_vec(record.parameters.clone());
@@ -278,9 +285,14 @@ fn relaxation_slows_but_still_converges() {
 
 #[test]
 fn forgetting_changes_the_path_but_converges() {
-    let plain = run_backend::<Linear, _>(&OptionMap::new(), &Rosenbrock, &Rosenbrock::start(), 0).unwrap();
+    let plain = run_backend::<Linear, _>(
+        &OptionMap::new(),
+        &Rosenbrock,
+        Start::new(&Rosenbrock::start(), 0),
+    )
+    .unwrap();
     let given = options(&[("forgetting", "0.5"), ("max-iterations", "200")]);
-    let memory = run_backend::<Linear, _>(&given, &Rosenbrock, &Rosenbrock::start(), 0).unwrap();
+    let memory = run_backend::<Linear, _>(&given, &Rosenbrock, Start::new(&Rosenbrock::start(), 0)).unwrap();
     assert_eq!(
         memory.termination.status,
         TerminationStatus::Converged,
@@ -295,7 +307,7 @@ fn forgetting_changes_the_path_but_converges() {
     assert_ne!(plain.history[2].cost, memory.history[2].cost);
     assert_counts_and_history(&memory);
 
-    let misra = run_backend::<Linear, _>(&given, &Misra1a::new(), &Misra1a::start2(), 0).unwrap();
+    let misra = run_backend::<Linear, _>(&given, &Misra1a::new(), Start::new(&Misra1a::start2(), 0)).unwrap();
     assert_eq!(misra.termination.status, TerminationStatus::Converged);
     assert!(relative_difference(&Vector::from_vec(misra.parameters), &Misra1a::certified()) < 1e-8);
 }
@@ -303,8 +315,8 @@ fn forgetting_changes_the_path_but_converges() {
 #[test]
 fn runs_are_deterministic() {
     let given = options(&[("forgetting", "0.3"), ("relaxation", "0.8")]);
-    let a = run_backend::<Linear, _>(&given, &Misra1a::new(), &Misra1a::start1(), 7).unwrap();
-    let b = run_backend::<Linear, _>(&given, &Misra1a::new(), &Misra1a::start1(), 7).unwrap();
+    let a = run_backend::<Linear, _>(&given, &Misra1a::new(), Start::new(&Misra1a::start1(), 7)).unwrap();
+    let b = run_backend::<Linear, _>(&given, &Misra1a::new(), Start::new(&Misra1a::start1(), 7)).unwrap();
     assert_eq!(a.without_timing(), b.without_timing());
 }
 
@@ -450,21 +462,6 @@ impl Residuals for Line {
 impl Jacobian for Line {
     fn jacobian(&self, _x: &Vector) -> Result<Matrix, ProblemError> {
         Ok(Matrix::identity(1, 1))
-    }
-}
-
-impl Merit for Line {
-    fn merit(&self, x: &Vector) -> Result<f64, ProblemError> {
-        Ok(x[0].abs())
-    }
-}
-
-impl Blocks for Line {
-    fn num_blocks(&self) -> usize {
-        1
-    }
-    fn restrict(&self, _blocks: &[usize]) -> Self {
-        Line
     }
 }
 
@@ -657,7 +654,12 @@ fn model_that_cannot_be_built_is_a_setup_error() {
     };
     let refused = identify(&evaluator, &x0, &full_pose);
     assert!(matches!(&refused, Err(SolverError::Setup { reason, .. }) if reason.contains("orientations")));
-    let record = run_backend::<Linear, _>(&options(&[("error-model", "position")]), &Line, &x0, 0).unwrap();
+    let record = run_backend::<Linear, _>(
+        &options(&[("error-model", "position")]),
+        &Line,
+        Start::new(&x0, 0),
+    )
+    .unwrap();
     assert_eq!(record.termination.status, TerminationStatus::Converged);
     assert_eq!(record.parameters, vec![0.0]);
 }
@@ -728,7 +730,8 @@ fn options_round_trip_and_listing() {
             "relaxation",
             "forgetting",
             "rank-tolerance",
-            "step-tolerance"
+            "step-tolerance",
+            "max-seconds"
         ]
     );
     assert_eq!(used["error-model"], "auto");

@@ -4,7 +4,7 @@
 mod common;
 
 use common::{log_relative_error, Misra1a, Rosenbrock};
-use mrrcal_solvers::backend::{read_options, run_backend};
+use mrrcal_solvers::backend::{read_options, run_backend, Start};
 use mrrcal_solvers::error::SolverError;
 use mrrcal_solvers::evaluation::{Counters, Evaluator};
 use mrrcal_solvers::lm::{minimize, Lm, Options, StepSpace};
@@ -22,7 +22,7 @@ fn options(items: &[(&str, &str)]) -> OptionMap {
 
 /// `lm` from `start` on Misra1a: converged, to 6 significant digits of the certified values.
 fn misra1a_certified_from(start: &Vector) -> RunRecord {
-    let record = run_backend::<Lm, _>(&OptionMap::new(), &Misra1a::new(), start, 0).unwrap();
+    let record = run_backend::<Lm, _>(&OptionMap::new(), &Misra1a::new(), Start::new(start, 0)).unwrap();
     assert_eq!(
         record.termination.status,
         TerminationStatus::Converged,
@@ -50,7 +50,12 @@ fn misra1a_from_both_nist_starts_reaches_the_certified_values() {
 
 #[test]
 fn rosenbrock_from_the_classical_start_reaches_the_minimiser() {
-    let record = run_backend::<Lm, _>(&OptionMap::new(), &Rosenbrock, &Rosenbrock::start(), 0).unwrap();
+    let record = run_backend::<Lm, _>(
+        &OptionMap::new(),
+        &Rosenbrock,
+        Start::new(&Rosenbrock::start(), 0),
+    )
+    .unwrap();
     assert_eq!(record.termination.status, TerminationStatus::Converged);
     let error = (Vector::from_vec(record.parameters.clone()) - Rosenbrock::solution()).amax();
     assert!(
@@ -139,7 +144,7 @@ fn counts_and_history_match_what_the_problem_saw() {
 #[test]
 fn the_run_record_carries_framework_costs_and_counts() {
     let start = Misra1a::start2();
-    let record = run_backend::<Lm, _>(&OptionMap::new(), &Misra1a::new(), &start, 7).unwrap();
+    let record = run_backend::<Lm, _>(&OptionMap::new(), &Misra1a::new(), Start::new(&start, 7)).unwrap();
     let by_hand: f64 = 0.5
         * common::MISRA1A_DATA
             .iter()
@@ -155,7 +160,7 @@ fn the_run_record_carries_framework_costs_and_counts() {
         record.options_used["ftol"].parse::<f64>(),
         Ok(Options::default().ftol)
     );
-    let again = run_backend::<Lm, _>(&OptionMap::new(), &Misra1a::new(), &start, 7).unwrap();
+    let again = run_backend::<Lm, _>(&OptionMap::new(), &Misra1a::new(), Start::new(&start, 7)).unwrap();
     assert_eq!(record.without_timing(), again.without_timing());
 }
 
@@ -182,21 +187,12 @@ fn invalid_and_unknown_options_are_rejected_before_any_work() {
     ));
     let (parsed, used) = read_options::<Lm>(&OptionMap::new()).unwrap();
     assert_eq!(parsed, Options::default());
-    assert_eq!(used.len(), 8);
+    assert_eq!(used.len(), 9);
     let (parsed, _) = read_options::<Lm>(&options(&[("scale-diag", "false"), ("patience", "7")])).unwrap();
     assert!(!parsed.scale_diag);
     assert_eq!(parsed.patience, 7);
-    // Options built in code are checked too (the crate would panic on them).
-    let bad = Options {
-        stepbound: -1.0,
-        ..Options::default()
-    };
     let counters = Counters::default();
     let evaluator = Evaluator::new(&Rosenbrock, &counters);
-    assert!(matches!(
-        minimize(&evaluator, &Rosenbrock::start(), &bad),
-        Err(SolverError::InvalidOption { option, .. }) if option == "stepbound"
-    ));
     assert!(matches!(
         minimize(&evaluator, &Vector::zeros(3), &Options::default()),
         Err(SolverError::Setup { .. })

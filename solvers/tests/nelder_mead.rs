@@ -3,13 +3,12 @@
 mod common;
 
 use common::{log_relative_error, Misra1a, Rosenbrock};
-use mrrcal_solvers::backend::{read_options, run_backend};
+use mrrcal_solvers::backend::{read_options, run_backend, Start};
 use mrrcal_solvers::error::SolverError;
 use mrrcal_solvers::evaluation::{Counters, Evaluator};
-use mrrcal_solvers::linear::{JacobianModel, LinearConfig, LinearModelSource};
 use mrrcal_solvers::nelder_mead::{minimize, NelderMead, Options};
 use mrrcal_solvers::options::OptionMap;
-use mrrcal_solvers::problem::{Blocks, Jacobian, Matrix, Merit, ProblemError, Residuals, Vector};
+use mrrcal_solvers::problem::{Merit, ProblemError, Residuals, Vector};
 use mrrcal_solvers::record::TerminationStatus;
 
 fn options(items: &[(&str, &str)]) -> OptionMap {
@@ -21,8 +20,12 @@ fn options(items: &[(&str, &str)]) -> OptionMap {
 
 #[test]
 fn rosenbrock_from_the_classical_start() {
-    let record =
-        run_backend::<NelderMead, _>(&OptionMap::new(), &Rosenbrock, &Rosenbrock::start(), 0).unwrap();
+    let record = run_backend::<NelderMead, _>(
+        &OptionMap::new(),
+        &Rosenbrock,
+        Start::new(&Rosenbrock::start(), 0),
+    )
+    .unwrap();
     assert_eq!(
         record.termination.status,
         TerminationStatus::Converged,
@@ -49,8 +52,12 @@ fn rosenbrock_from_the_classical_start() {
 
 #[test]
 fn misra1a_from_nist_start_2_gets_four_digits() {
-    let record =
-        run_backend::<NelderMead, _>(&OptionMap::new(), &Misra1a::new(), &Misra1a::start2(), 0).unwrap();
+    let record = run_backend::<NelderMead, _>(
+        &OptionMap::new(),
+        &Misra1a::new(),
+        Start::new(&Misra1a::start2(), 0),
+    )
+    .unwrap();
     for (estimate, certified) in record.parameters.iter().zip(Misra1a::CERTIFIED) {
         let lre = log_relative_error(*estimate, certified);
         assert!(
@@ -80,35 +87,9 @@ impl Residuals for Location {
     }
 }
 
-impl Jacobian for Location {
-    fn jacobian(&self, _x: &Vector) -> Result<Matrix, ProblemError> {
-        Ok(Matrix::from_element(self.0.len(), 1, 1.0))
-    }
-}
-
 impl Merit for Location {
     fn merit(&self, x: &Vector) -> Result<f64, ProblemError> {
         Ok(self.residuals(x)?.iter().map(|r| r.abs()).sum())
-    }
-}
-
-impl Blocks for Location {
-    fn num_blocks(&self) -> usize {
-        self.0.len()
-    }
-    fn restrict(&self, blocks: &[usize]) -> Self {
-        Location(blocks.iter().map(|&i| self.0[i]).collect())
-    }
-}
-
-impl LinearModelSource for Location {
-    type Model<'a> = JacobianModel<'a, Location>;
-    fn linear_model<'a>(
-        &'a self,
-        x0: &Vector,
-        _config: LinearConfig,
-    ) -> Result<Self::Model<'a>, ProblemError> {
-        Ok(JacobianModel::new(self, x0))
     }
 }
 
@@ -121,7 +102,8 @@ fn cost_fitness_minimises_the_merit_not_the_sum_of_squares() {
     // Off the lattice x0 + k·step/2 on which the simplex could straddle the mean
     // symmetrically, with equal costs.
     let start = Vector::from_element(1, 0.3137);
-    let l1 = run_backend::<NelderMead, _>(&options(&[("cost", "fitness")]), &data, &start, 0).unwrap();
+    let l1 =
+        run_backend::<NelderMead, _>(&options(&[("cost", "fitness")]), &data, Start::new(&start, 0)).unwrap();
     assert_eq!(
         l1.termination.status,
         TerminationStatus::Converged,
@@ -130,7 +112,7 @@ fn cost_fitness_minimises_the_merit_not_the_sum_of_squares() {
     );
     assert!((l1.parameters[0] - median).abs() < 1e-6, "{:?}", l1.parameters);
     assert_eq!(l1.options_used["cost"], "fitness");
-    let l2 = run_backend::<NelderMead, _>(&OptionMap::new(), &data, &start, 0).unwrap();
+    let l2 = run_backend::<NelderMead, _>(&OptionMap::new(), &data, Start::new(&start, 0)).unwrap();
     assert!((l2.parameters[0] - mean).abs() < 1e-6, "{:?}", l2.parameters);
     // The history is on the framework's convention whatever is minimised.
     let cost_at_median = 0.5
@@ -168,8 +150,7 @@ fn the_iteration_budget_is_a_status_not_an_error() {
     let record = run_backend::<NelderMead, _>(
         &options(&[("max-iterations", "10")]),
         &Rosenbrock,
-        &Rosenbrock::start(),
-        0,
+        Start::new(&Rosenbrock::start(), 0),
     )
     .unwrap();
     assert_eq!(record.termination.status, TerminationStatus::BudgetExhausted);

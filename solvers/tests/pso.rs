@@ -3,7 +3,7 @@
 mod common;
 
 use common::{Misra1a, Rosenbrock};
-use mrrcal_solvers::backend::{read_options, run_backend};
+use mrrcal_solvers::backend::{read_options, run_backend, Start};
 use mrrcal_solvers::error::SolverError;
 use mrrcal_solvers::options::OptionMap;
 use mrrcal_solvers::problem::Vector;
@@ -21,7 +21,7 @@ fn options(items: &[(&str, &str)]) -> OptionMap {
 fn rosenbrock(extra: &[(&str, &str)], seed: u64) -> mrrcal_solvers::record::RunRecord {
     let mut given = options(&[("lower", "-2"), ("upper", "2")]);
     given.extend(options(extra));
-    run_backend::<Pso, _>(&given, &Rosenbrock, &Rosenbrock::start(), seed).unwrap()
+    run_backend::<Pso, _>(&given, &Rosenbrock, Start::new(&Rosenbrock::start(), seed)).unwrap()
 }
 
 #[test]
@@ -57,8 +57,7 @@ fn the_start_is_a_particle_and_target_cost_stops_the_swarm() {
     let record = run_backend::<Pso, _>(
         &options(&[("lower", "-1000"), ("upper", "1000"), ("target-cost", "0.07")]),
         &problem,
-        &Misra1a::certified(),
-        3,
+        Start::new(&Misra1a::certified(), 3),
     )
     .unwrap();
     assert_eq!(record.termination.status, TerminationStatus::Converged);
@@ -87,7 +86,6 @@ fn invalid_options_are_rejected_before_any_work() {
         ("inertia", "-0.5"),
         ("social", "nan"),
         ("cost", "median"),
-        ("lower", "0.1"),
     ] {
         match read_options::<Pso>(&options(&[(name, value)])) {
             Err(SolverError::InvalidOption { option, .. }) => assert_eq!(option, name),
@@ -95,17 +93,16 @@ fn invalid_options_are_rejected_before_any_work() {
         }
     }
     assert!(matches!(
+        read_options::<Pso>(&options(&[("lower", "0.1"), ("upper", "-0.1")])),
+        Err(SolverError::InvalidOption { option, .. }) if option == "lower"
+    ));
+    assert!(matches!(
         read_options::<Pso>(&options(&[("colour", "red")])),
         Err(SolverError::UnknownOption { .. })
     ));
     // A box so wide that the swarm's velocities would overflow is refused.
     assert!(matches!(
-        run_backend::<Pso, _>(
-            &options(&[("lower", "-1e300"), ("upper", "1e300")]),
-            &Rosenbrock,
-            &Rosenbrock::start(),
-            0
-        ),
+        run_backend::<Pso, _>(&options(&[("lower", "-1e300"), ("upper", "1e300")]), &Rosenbrock, Start::new(&Rosenbrock::start(), 0)),
         Err(SolverError::Setup { reason, .. }) if reason.contains("too wide")
     ));
     // Group bounds name groups the problem must have: a set-up error at the start.
@@ -113,8 +110,7 @@ fn invalid_options_are_rejected_before_any_work() {
         run_backend::<Pso, _>(
             &options(&[("group-bounds", "angle=-1:1")]),
             &Rosenbrock,
-            &Rosenbrock::start(),
-            0
+            Start::new(&Rosenbrock::start(), 0)
         ),
         Err(SolverError::Setup { .. })
     ));

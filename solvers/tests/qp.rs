@@ -4,8 +4,8 @@
 mod common;
 
 use common::{log_relative_error, Misra1a, Rosenbrock, MISRA1A_DATA};
-use mrrcal_solvers::backend::{read_options, run_backend};
-use mrrcal_solvers::bounds::Bounds;
+use mrrcal_solvers::backend::{read_options, run_backend, Start};
+use mrrcal_solvers::bounds::{Bounds, THESIS_BOUND};
 use mrrcal_solvers::error::SolverError;
 use mrrcal_solvers::evaluation::{Counters, Evaluator};
 use mrrcal_solvers::options::OptionMap;
@@ -25,7 +25,7 @@ const WIDE: [(&str, &str); 2] = [("lower", "-1e6"), ("upper", "1e6")];
 #[test]
 fn unconstrained_misra1a_reaches_the_certified_values() {
     for start in [Misra1a::start1(), Misra1a::start2()] {
-        let record = run_backend::<Qp, _>(&options(&WIDE), &Misra1a::new(), &start, 0).unwrap();
+        let record = run_backend::<Qp, _>(&options(&WIDE), &Misra1a::new(), Start::new(&start, 0)).unwrap();
         assert_eq!(
             record.termination.status,
             TerminationStatus::Converged,
@@ -37,7 +37,6 @@ fn unconstrained_misra1a_reaches_the_certified_values() {
             assert!(lre >= 6.0, "start {start}: {estimate} vs {certified}: LRE {lre}");
         }
         assert!(log_relative_error(record.final_cost, Misra1a::CERTIFIED_RSS / 2.0) >= 6.0);
-        assert_eq!(record.diagnostics["parameters-at-bounds"], 0.0);
         // One history entry per step attempt, plus the start; each carries the radius.
         assert_eq!(record.history.len(), record.iterations + 1);
         assert!(record.history.iter().all(|h| h.extra["radius"] > 0.0));
@@ -56,12 +55,21 @@ fn rosenbrock_with_a_bound_excluding_the_minimiser_ends_on_the_bound() {
     // ½(1 − x₁)², decreasing up to the bound; x₂ ≤ 0.5 is not active there.
     let start = Vector::from_vec(vec![-1.2, 0.4]);
     let given = options(&[("lower", "-2"), ("upper", "0.5")]);
-    let record = run_backend::<Qp, _>(&given, &Rosenbrock, &start, 0).unwrap();
+    let record = run_backend::<Qp, _>(&given, &Rosenbrock, Start::new(&start, 0)).unwrap();
+    // Converged on the bound is `at-bound`, with the parameter and side named.
     assert_eq!(
         record.termination.status,
-        TerminationStatus::Converged,
+        TerminationStatus::AtBound,
         "{:?}",
         record.termination
+    );
+    assert!(
+        record
+            .termination
+            .message
+            .starts_with("parameters on a bound: x0 (upper); back end said: "),
+        "{}",
+        record.termination.message
     );
     let x = Vector::from_vec(record.parameters.clone());
     assert_eq!(x[0], 0.5);
@@ -80,11 +88,6 @@ fn rosenbrock_with_a_bound_excluding_the_minimiser_ends_on_the_bound() {
             );
         }
     }
-    assert!(
-        record.notes.iter().any(|n| n.contains("x0 (upper)")),
-        "{:?}",
-        record.notes
-    );
 }
 
 #[test]
@@ -188,11 +191,17 @@ fn bounds_that_are_inverted_or_exclude_the_start_are_rejected() {
     ));
     let inverted_group = options(&[("group-bounds", "default=1:-1")]);
     assert!(matches!(
-        run_backend::<Qp, _>(&inverted_group, &Rosenbrock, &Vector::zeros(2), 0),
+        run_backend::<Qp, _>(&inverted_group, &Rosenbrock, Start::new(&Vector::zeros(2), 0)),
         Err(SolverError::Setup { reason, .. }) if reason.contains("lower bound")
     ));
-    // The classical start (−1.2, 1) is outside the default ±0.005 box.
-    match run_backend::<Qp, _>(&OptionMap::new(), &Rosenbrock, &Rosenbrock::start(), 0) {
+    // The classical start (−1.2, 1) is outside the thesis's ±0.005 box given by the set-up.
+    let thesis = Bounds::from_spec(-THESIS_BOUND, THESIS_BOUND, "", &Rosenbrock.parameters()).unwrap();
+    let start = Rosenbrock::start();
+    match run_backend::<Qp, _>(
+        &OptionMap::new(),
+        &Rosenbrock,
+        Start::new(&start, 0).within(&thesis),
+    ) {
         Err(SolverError::Setup { reason, .. }) => assert!(reason.contains("x0"), "{reason}"),
         other => panic!("{other:?}"),
     }
@@ -223,7 +232,7 @@ fn invalid_and_unknown_options_are_rejected() {
 #[test]
 fn the_iteration_budget_is_a_status() {
     let given = options(&[WIDE[0], WIDE[1], ("max-iterations", "2")]);
-    let record = run_backend::<Qp, _>(&given, &Rosenbrock, &Rosenbrock::start(), 0).unwrap();
+    let record = run_backend::<Qp, _>(&given, &Rosenbrock, Start::new(&Rosenbrock::start(), 0)).unwrap();
     assert_eq!(record.termination.status, TerminationStatus::BudgetExhausted);
     assert_eq!(record.iterations, 2);
 }

@@ -388,7 +388,7 @@ pub fn run_card(
             format!(
                 "bounded back ends (`ga`, `qp`, `pso`, `ga-lm`'s GA phase): lower/upper = ±{} (5 × the largest of σ and \
                  the start levels, at least 0.005) unless set",
-                (5.0 * widest).max(mrrcal_solvers::bounds::BoundOptions::THESIS_BOUND)
+                (5.0 * widest).max(mrrcal_solvers::bounds::THESIS_BOUND)
             ),
         );
     }

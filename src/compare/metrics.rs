@@ -155,7 +155,7 @@ impl SuccessRule {
         match run.record.termination.status {
             TerminationStatus::BudgetExhausted => Outcome::Budget,
             TerminationStatus::Stalled => Outcome::Stalled,
-            TerminationStatus::Converged => Outcome::WrongMinimum,
+            TerminationStatus::Converged | TerminationStatus::AtBound => Outcome::WrongMinimum,
             TerminationStatus::Diverged | TerminationStatus::NumericalError => Outcome::Diverged,
         }
     }

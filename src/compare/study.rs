@@ -55,7 +55,7 @@ use mrrcal_problems::builtin;
 use mrrcal_problems::measurement::{Dataset, MeasurementKind};
 use mrrcal_problems::robot::Robot;
 use mrrcal_problems::simulate::Noise;
-use mrrcal_solvers::bounds::BoundOptions;
+use mrrcal_solvers::bounds::THESIS_BOUND;
 
 /// Names of the built-in studies.
 pub const BUILTIN_STUDIES: &[&str] = &["mrr1", "mrr1-position", "mrr1-hard", "mrr1-reconfigured", "arm6"];
@@ -225,7 +225,7 @@ pub fn builtin_study(name: &str) -> Option<BuiltinStudy> {
 /// `scale` the largest of the error σ and the start-perturbation levels, so that the
 /// box holds the truth and the starts.
 pub fn default_bounds(scale: f64) -> Vec<DefaultOption> {
-    let bound = (5.0 * scale).max(BoundOptions::THESIS_BOUND);
+    let bound = (5.0 * scale).max(THESIS_BOUND);
     let mut out = Vec::new();
     for (solver, lower, upper) in [
         ("ga", "lower", "upper"),

@@ -21,11 +21,11 @@ pub mod selection;
 
 pub use search::minimize;
 
-use crate::backend::{Backend, RunContext, Solvable, SolverOutcome};
-use crate::bounds::BoundOptions;
+use crate::backend::{Backend, RunContext, Solve, SolverOutcome};
 use crate::error::SolverError;
 use crate::evaluation::CostKind;
 use crate::options::OptionReader;
+use crate::problem::{Blocks, LinearModelSource, Merit};
 
 /// Back end `ga`: the thesis's genetic algorithm with its Monte Carlo loops.
 pub struct Ga;
@@ -92,14 +92,12 @@ impl Init {
 }
 
 /// Options of the GA. [`minimize`] (loop 1) reads the search fields (`population`
-/// … `function_tolerance`); the back end also reads `cost`, `bounds`, `init`,
+/// … `function_tolerance`); the back end also reads `cost`, `init`,
 /// `init_jitter` and the Monte Carlo fields (`runs`, `mean_tolerance`, `configurations`).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Options {
     /// What is minimised: the problem's fitness (Eq. 5.3–5.4) or ½‖r‖².
     pub cost: CostKind,
-    /// Box bounds of the search (thesis: ±0.005 on every Δg).
-    pub bounds: BoundOptions,
     /// Individuals in each subpopulation.
     pub population: usize,
     /// Generation budget G.
@@ -142,7 +140,8 @@ pub struct Options {
 
 impl Default for Options {
     /// The thesis's panel (Fig. 6.8) where it sets a value (population 50, 1500
-    /// generations, fitness limit 1e-5, bounds ±0.005, w1 = w2 = 1), MATLAB's defaults
+    /// generations, fitness limit 1e-5, w1 = w2 = 1; its box ±0.005 is
+    /// [`crate::bounds::THESIS_BOUND`], given by the set-up), MATLAB's defaults
     /// elsewhere, except for two settings the thesis says it tuned "after several
     /// trials" (§6.2) towards "high crossover and low mutation": arithmetic crossover
     /// and a mutation σ of 0.3 of the bound range. With MATLAB's scattered crossover
@@ -152,11 +151,6 @@ impl Default for Options {
     fn default() -> Self {
         Options {
             cost: CostKind::Merit,
-            bounds: BoundOptions {
-                lower: -BoundOptions::THESIS_BOUND,
-                upper: BoundOptions::THESIS_BOUND,
-                group_bounds: String::new(),
-            },
             population: 50,
             generations: 1500,
             fitness_limit: 1e-5,
@@ -180,23 +174,23 @@ impl Default for Options {
     }
 }
 
+/// Most individuals of one generation (population × subpopulations): 1e6 (tens of
+/// megabytes of parameters for a 36-parameter problem, far beyond the thesis's 50).
+pub const MAX_INDIVIDUALS: usize = 1_000_000;
+/// Most subpopulations.
+pub const MAX_SUBPOPULATIONS: usize = 10_000;
+/// Most GA runs per configuration (Monte Carlo loop 2).
+pub const MAX_RUNS: usize = 100_000;
+/// Most of any other count (generations, intervals, configurations).
+pub const MAX_COUNT: usize = 1_000_000_000;
+/// Most objective evaluations a run may plan: 1e13 (days of work on the cheapest problem).
+pub const MAX_EVALUATIONS: usize = 10_000_000_000_000;
+
 /// An option value that breaks a rule: option name, value, reason.
 pub(crate) struct Violation {
     option: &'static str,
     value: String,
     reason: String,
-}
-
-impl Violation {
-    /// As the error of back end `solver`.
-    pub(crate) fn into_error(self, solver: &str) -> SolverError {
-        SolverError::InvalidOption {
-            solver: solver.to_string(),
-            option: self.option.to_string(),
-            value: self.value,
-            reason: self.reason,
-        }
-    }
 }
 
 fn whole_at_least(option: &'static str, value: usize, min: usize) -> Result<(), Violation> {
@@ -240,9 +234,10 @@ impl Options {
         Self::read_with_defaults(reader, &Options::default())
     }
 
-    /// Read the options with the caller's defaults (e.g. `ga-lm`'s shorter budget);
-    /// the bounds always default to [`BoundOptions::read`]'s (the thesis's ±0.005).
-    /// Every value is validated here, before any work.
+    /// Read the options with the caller's defaults (e.g. `ga-lm`'s shorter budget).
+    /// Every value is validated here, before any work, and only here: each count is
+    /// bounded ([`MAX_INDIVIDUALS`], [`MAX_COUNT`]) and so are the products that size
+    /// allocations and the evaluation budget ([`MAX_EVALUATIONS`]).
     pub fn read_with_defaults(reader: &mut OptionReader, defaults: &Options) -> Result<Options, SolverError> {
         let cost = read_choice(
             reader,
@@ -252,21 +247,30 @@ impl Options {
             CostKind::as_str,
             "objective: the problem's fitness (Eq. 5.3-5.4) or 1/2|r|^2",
         )?;
-        let bounds = BoundOptions::read(reader)?;
-        let population = reader.parse(
+        let population = reader.usize_in(
             "population",
             defaults.population,
+            2,
+            MAX_INDIVIDUALS,
             "individuals per subpopulation (>= 2)",
         )?;
-        let generations = reader.parse("generations", defaults.generations, "generation budget (>= 1)")?;
+        let generations = reader.usize_in(
+            "generations",
+            defaults.generations,
+            1,
+            MAX_COUNT,
+            "generation budget (>= 1)",
+        )?;
         let fitness_limit = reader.parse(
             "fitness-limit",
             defaults.fitness_limit,
             "stop (converged) when the best objective is <= this",
         )?;
-        let elite = reader.parse(
+        let elite = reader.usize_in(
             "elite",
             defaults.elite,
+            0,
+            MAX_INDIVIDUALS,
             "best individuals kept unchanged per subpopulation (< population)",
         )?;
         let default_size = match defaults.selection {
@@ -284,9 +288,11 @@ impl Options {
             Selection::as_str,
             "parent selection on rank-scaled fitness (expectation ~ 1/sqrt(rank))",
         )?;
-        let tournament_size = reader.parse(
+        let tournament_size = reader.usize_in(
             "tournament-size",
             default_size,
+            2,
+            MAX_INDIVIDUALS,
             "individuals per tournament, for selection=tournament (2..population)",
         )?;
         let crossover_fraction = reader.parse(
@@ -312,14 +318,18 @@ impl Options {
             defaults.mutation_shrink,
             "sigma_k = scale (1 - shrink k/G) (upper - lower); shrink in [0, 1]",
         )?;
-        let subpopulations = reader.parse(
+        let subpopulations = reader.usize_in(
             "subpopulations",
             defaults.subpopulations,
+            1,
+            MAX_SUBPOPULATIONS,
             "number of subpopulations; >= 2 migrates between them (ring, forward)",
         )?;
-        let migration_interval = reader.parse(
+        let migration_interval = reader.usize_in(
             "migration-interval",
             defaults.migration_interval,
+            1,
+            MAX_COUNT,
             "generations between migrations (>= 1)",
         )?;
         let migration_fraction = reader.parse(
@@ -327,9 +337,11 @@ impl Options {
             defaults.migration_fraction,
             "fraction of a subpopulation whose best replace the next one's worst ([0, 1])",
         )?;
-        let stall_generations = reader.parse(
+        let stall_generations = reader.usize_in(
             "stall-generations",
             defaults.stall_generations,
+            1,
+            MAX_COUNT,
             "stop (stalled) after this many generations without improvement (>= 1)",
         )?;
         let function_tolerance = reader.parse(
@@ -350,9 +362,11 @@ impl Options {
             defaults.init_jitter,
             "sigma of the jittered copies of the linear seed, fraction of each bound range ([0, 1])",
         )?;
-        let runs = reader.parse(
+        let runs = reader.usize_in(
             "runs",
             defaults.runs,
+            1,
+            MAX_RUNS,
             "Monte Carlo loop 2: maximum GA runs per configuration (>= 1)",
         )?;
         let mean_tolerance = reader.parse(
@@ -360,14 +374,15 @@ impl Options {
             defaults.mean_tolerance,
             "Monte Carlo loop 2: stop when the running mean moves by <= this, max-norm (Eq. 5.7)",
         )?;
-        let configurations = reader.parse(
+        let configurations = reader.usize_in(
             "configurations",
             defaults.configurations,
+            1,
+            MAX_COUNT,
             "Monte Carlo loop 3: disjoint random groups of residual blocks, averaged (Eq. 5.10)",
         )?;
         let options = Options {
             cost,
-            bounds,
             population,
             generations,
             fitness_limit,
@@ -401,9 +416,9 @@ impl Options {
         Ok(options)
     }
 
-    /// Every rule on the values (ranges and relations); [`minimize`] checks it too,
-    /// since the fields are public.
-    pub(crate) fn validate(&self) -> Result<(), Violation> {
+    /// Every rule on the values (ranges, relations and products), checked once when
+    /// the options are read.
+    fn validate(&self) -> Result<(), Violation> {
         whole_at_least("population", self.population, 2)?;
         whole_at_least("generations", self.generations, 1)?;
         number_in("fitness-limit", self.fitness_limit, f64::MIN, f64::MAX)?;
@@ -435,12 +450,42 @@ impl Options {
         number_in("init-jitter", self.init_jitter, 0.0, 1.0)?;
         whole_at_least("runs", self.runs, 1)?;
         number_in("mean-tolerance", self.mean_tolerance, 0.0, f64::MAX)?;
-        whole_at_least("configurations", self.configurations, 1)
+        whole_at_least("configurations", self.configurations, 1)?;
+        let individuals = self
+            .population
+            .checked_mul(self.subpopulations)
+            .filter(|&total| total <= MAX_INDIVIDUALS);
+        let Some(individuals) = individuals else {
+            return Err(Violation {
+                option: "population",
+                value: self.population.to_string(),
+                reason: format!(
+                    "population × subpopulations = {} × {} exceeds {MAX_INDIVIDUALS} individuals",
+                    self.population, self.subpopulations
+                ),
+            });
+        };
+        let evaluations = [self.generations.saturating_add(1), self.runs, self.configurations]
+            .into_iter()
+            .try_fold(individuals, usize::checked_mul)
+            .filter(|&total| total <= MAX_EVALUATIONS);
+        if evaluations.is_none() {
+            return Err(Violation {
+                option: "generations",
+                value: self.generations.to_string(),
+                reason: format!(
+                    "population × subpopulations × (generations + 1) × runs × configurations \
+                     exceeds {MAX_EVALUATIONS:e} evaluations"
+                ),
+            });
+        }
+        Ok(())
     }
 }
 
 impl Backend for Ga {
     const NAME: &'static str = "ga";
+    const BOX_OPTIONS: Option<&'static str> = Some("");
     const SUMMARY: &'static str =
         "genetic algorithm of the thesis (ch. 5, MATLAB-GA-like) with Monte Carlo loops (Fig. 5.2)";
     type Options = Options;
@@ -448,8 +493,16 @@ impl Backend for Ga {
     fn read_options(reader: &mut OptionReader) -> Result<Options, SolverError> {
         Options::read(reader)
     }
+}
 
-    fn solve<P: Solvable>(context: &RunContext<P>, options: &Options) -> Result<SolverOutcome, SolverError> {
-        monte_carlo::solve(&context.evaluator, &context.x0, options, context.seed)
+impl<P: Merit + Blocks + LinearModelSource> Solve<P> for Ga {
+    fn solve(context: &RunContext<P>, options: &Options) -> Result<SolverOutcome, SolverError> {
+        monte_carlo::solve(
+            &context.evaluator,
+            &context.x0,
+            &context.bounds,
+            options,
+            context.seed,
+        )
     }
 }

@@ -13,12 +13,12 @@
 
 use super::population::jittered_copies;
 use super::{minimize, Ga, Init, Options};
-use crate::backend::{Backend, Solvable};
+use crate::backend::Backend;
 use crate::bounds::Bounds;
 use crate::error::SolverError;
 use crate::evaluation::{Counters, Evaluator, Objective};
 use crate::linear::{self, ErrorModel};
-use crate::problem::{Residuals, Vector};
+use crate::problem::{Blocks, LinearModelSource, Merit, Residuals, Vector};
 use crate::record::{SolverOutcome, Termination, TerminationStatus};
 use rand::seq::SliceRandom;
 use rand::SeedableRng;
@@ -200,7 +200,7 @@ pub fn running_mean<P: Residuals>(
 /// The linear formulation's position-only result as the seed individual (§5.2.2),
 /// clamped into the bounds, with a note saying how it went. The linear iteration is
 /// counted but not recorded in the history.
-fn linear_center<P: Solvable>(
+fn linear_center<P: Residuals + LinearModelSource>(
     problem: &P,
     counters: &Counters,
     x0: &Vector,
@@ -237,21 +237,20 @@ fn linear_center<P: Solvable>(
 }
 
 /// The `ga` back end: loop 3 of Fig. 5.2 over loop 2 over loop 1, on the problem of
-/// `evaluator` from `x0` (used by `init = linear` only). The result is Δg_global,
+/// `evaluator` in `bounds` from `x0` (used by `init = linear` only). The result is Δg_global,
 /// the mean over configurations of the loop-2 means (Eq. 5.10); its status is the
 /// least successful of the configurations' (order converged < budget-exhausted <
 /// stalled < diverged < numerical-error). Diagnostics `monte-carlo-runs`,
 /// `monte-carlo-configurations`, and per configuration `configuration-J-runs`,
 /// `configuration-J-mean-movement`, say how many runs each loop took.
-pub fn solve<P: Solvable>(
+pub fn solve<P: Merit + Blocks + LinearModelSource>(
     evaluator: &Evaluator<P>,
     x0: &Vector,
+    bounds: &Bounds,
     options: &Options,
     seed: u64,
 ) -> Result<SolverOutcome, SolverError> {
-    options.validate().map_err(|v| v.into_error(Ga::NAME))?;
     let problem = evaluator.problem();
-    let bounds = options.bounds.bounds_for(Ga::NAME, &problem.parameters())?;
     let blocks = problem.num_blocks();
     if options.configurations > blocks {
         return Err(SolverError::InvalidOption {
@@ -279,7 +278,7 @@ pub fn solve<P: Solvable>(
         let center = match options.init {
             Init::Random => None,
             Init::Linear => {
-                let (center, note) = linear_center(part, evaluator.counters(), x0, &bounds)?;
+                let (center, note) = linear_center(part, evaluator.counters(), x0, bounds)?;
                 notes.push(note);
                 center
             }
@@ -297,7 +296,7 @@ pub fn solve<P: Solvable>(
         let objective = |x: &Vector| runs_on.scalar(options.cost, x);
         let search = Search {
             objective: &objective,
-            bounds: &bounds,
+            bounds,
             options,
             center: center.as_ref(),
         };

@@ -156,12 +156,14 @@ fn finite_mean(scores: &[f64]) -> Option<f64> {
 /// initial population holding `seeds` (spread over the subpopulations) and
 /// uniform individuals, with every random draw from `ChaCha8Rng::seed_from_u64(seed)`.
 ///
-/// Uses the search fields of `options` (`population` … `function_tolerance`). One
+/// Uses the search fields of `options` (`population` … `function_tolerance`; valid,
+/// as [`Options::read`] checks them). One
 /// history record per generation (0 = the initial population) at the best individual
 /// so far, with `best-fitness` and `mean-fitness` (mean over finite objectives) —
 /// the data of the thesis's Fig. 6.9. Ends, checked in this order each generation:
 /// Diverged when no individual has a finite objective; Converged when the best is
-/// ≤ `fitness-limit`; BudgetExhausted after `generations`; Stalled after
+/// ≤ `fitness-limit`; BudgetExhausted after `generations` or when the run's time
+/// budget is spent; Stalled after
 /// `stall-generations` generations in which the best never improved by more than
 /// `function-tolerance·|best|`. The result is the best individual found.
 pub fn minimize<P: Residuals>(
@@ -172,7 +174,6 @@ pub fn minimize<P: Residuals>(
     options: &Options,
     seed: u64,
 ) -> Result<SolverOutcome, SolverError> {
-    options.validate().map_err(|v| v.into_error(Ga::NAME))?;
     let total = options.population * options.subpopulations;
     check_setup(evaluator.num_params(), bounds, seeds, total)?;
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
@@ -227,6 +228,12 @@ pub fn minimize<P: Residuals>(
                     "generation budget {} used; best fitness {:e} > fitness-limit {:e}",
                     options.generations, best.score, options.fitness_limit
                 ),
+            );
+        }
+        if evaluator.out_of_time() {
+            break Termination::new(
+                TerminationStatus::BudgetExhausted,
+                format!("time limit reached at generation {generation}"),
             );
         }
         if stalled_for >= options.stall_generations {

@@ -4,15 +4,17 @@
 //!
 //! Options are the GA's under `ga.` and LM's under `lm.` (e.g. `ga.generations=100`,
 //! `lm.ftol=1e-12`); the GA phase defaults to a shorter budget ([`Options::ga_defaults`]).
-//! The bounds constrain the GA phase only; LM is unconstrained. The run record has one
+//! The box (the set-up's, with the overrides `ga.lower`, `ga.upper`,
+//! `ga.group-bounds`) constrains the GA phase only; LM is unconstrained. The run record has one
 //! [`PhaseSummary`] per phase; the history is the GA phase's followed by LM's (each
 //! numbers its own iterations from 0; the evaluation counts in it are cumulative).
 
-use crate::backend::{Backend, RunContext, Solvable, SolverOutcome};
+use crate::backend::{Backend, RunContext, Solve, SolverOutcome};
+use crate::bounds::Bounds;
 use crate::error::SolverError;
 use crate::evaluation::{Counters, Evaluator};
 use crate::options::OptionReader;
-use crate::problem::{Residuals, Vector};
+use crate::problem::{Blocks, Jacobian, LinearModelSource, Merit, Residuals, Vector};
 use crate::record::{PhaseSummary, Termination};
 use crate::{ga, lm};
 
@@ -91,14 +93,15 @@ fn absorb(into: &mut SolverOutcome, phase: &str, from: SolverOutcome) {
 }
 
 /// GA phase ([`ga::monte_carlo::solve`]) from `x0`, then [`lm::minimize`] from its result.
-pub fn solve<P: Solvable>(
+pub fn solve<P: Jacobian + Merit + Blocks + LinearModelSource>(
     evaluator: &Evaluator<P>,
     x0: &Vector,
+    bounds: &Bounds,
     options: &Options,
     seed: u64,
 ) -> Result<SolverOutcome, SolverError> {
     let start = counts(evaluator.counters());
-    let global = ga::monte_carlo::solve(evaluator, x0, &options.ga, seed)?;
+    let global = ga::monte_carlo::solve(evaluator, x0, bounds, &options.ga, seed)?;
     let ga_phase = phase("ga", evaluator, start, &global);
     let middle = counts(evaluator.counters());
     let local = lm::minimize(evaluator, &global.x, &options.lm)?;
@@ -122,6 +125,7 @@ pub fn solve<P: Solvable>(
 
 impl Backend for GaLm {
     const NAME: &'static str = "ga-lm";
+    const BOX_OPTIONS: Option<&'static str> = Some("ga.");
     const SUMMARY: &'static str =
         "short GA run (ch. 5) for a global start, then Levenberg-Marquardt from its best (options ga.*, lm.*)";
     type Options = Options;
@@ -129,8 +133,16 @@ impl Backend for GaLm {
     fn read_options(reader: &mut OptionReader) -> Result<Options, SolverError> {
         Options::read(reader)
     }
+}
 
-    fn solve<P: Solvable>(context: &RunContext<P>, options: &Options) -> Result<SolverOutcome, SolverError> {
-        solve(&context.evaluator, &context.x0, options, context.seed)
+impl<P: Jacobian + Merit + Blocks + LinearModelSource> Solve<P> for GaLm {
+    fn solve(context: &RunContext<P>, options: &Options) -> Result<SolverOutcome, SolverError> {
+        solve(
+            &context.evaluator,
+            &context.x0,
+            &context.bounds,
+            options,
+            context.seed,
+        )
     }
 }

@@ -70,7 +70,7 @@ pub use crate::problem::linear_model::{
 pub use pseudo_inverse::{pseudo_inverse_solve, PseudoInverseSolution};
 pub use rms::{pose_error_rms, PoseErrorRms};
 
-use crate::backend::{Backend, RunContext, Solvable, SolverOutcome};
+use crate::backend::{Backend, RunContext, Solve, SolverOutcome};
 use crate::error::SolverError;
 use crate::evaluation::{CountedLinearModel, Evaluator};
 use crate::options::OptionReader;
@@ -151,7 +151,7 @@ fn invalid(option: &str, value: impl ToString, reason: &str) -> SolverError {
 impl Options {
     /// Read the options `category`, `error-model`, `tolerance`, `max-iterations`,
     /// `relaxation`, `forgetting`, `rank-tolerance`, `step-tolerance`, and validate
-    /// them (the checks of [`Options::validate`]).
+    /// them (ranges documented on the fields; the only check of them).
     pub fn read(reader: &mut OptionReader) -> Result<Options, SolverError> {
         let d = Options::default();
         let category = reader.parse(
@@ -225,15 +225,6 @@ impl Options {
         })
     }
 
-    /// Check every option's range (documented on the fields); the first violation is
-    /// an `InvalidOption` error.
-    pub fn validate(&self) -> Result<(), SolverError> {
-        match self.first_violation() {
-            Some((name, value, reason)) => Err(invalid(name, value, reason)),
-            None => Ok(()),
-        }
-    }
-
     /// The first option out of range: its name, value and what is wrong.
     fn first_violation(&self) -> Option<(&'static str, String, &'static str)> {
         if LinearConfig::category(self.error_model, self.category).is_none() {
@@ -291,7 +282,7 @@ fn category_violation(category: u8) -> (&'static str, String, &'static str) {
 /// model in the variant of `options` (Table 4.1), wrap it for counting, and
 /// [`iterate`]. A problem that cannot build that variant (e.g. full pose on
 /// position-only data) is a `Setup` error.
-pub fn identify<P: Solvable>(
+pub fn identify<P: Residuals + LinearModelSource>(
     evaluator: &Evaluator<P>,
     x0: &Vector,
     options: &Options,
@@ -313,7 +304,7 @@ pub fn identify<P: Solvable>(
 
 /// The iteration of Fig. 4.1 on an already built model (stopping rules, counts and
 /// history: see the module docs). The category and error model of `options` are not
-/// used here (the model was built with them) but are validated with the rest.
+/// used here (the model was built with them); the options are valid (checked when read).
 /// `Err` only for invalid options, a model whose first linearisation fails, or a
 /// linearisation whose shapes do not agree; every numerical outcome is a
 /// termination status.
@@ -322,7 +313,6 @@ pub fn iterate<M: LinearModel, P: Residuals>(
     counted: &mut CountedLinearModel<M>,
     options: &Options,
 ) -> Result<SolverOutcome, SolverError> {
-    options.validate()?;
     let n = counted.model().num_params();
     let mut previous_step = Vector::zeros(n);
     let mut initial_rmse = f64::NAN;
@@ -332,7 +322,7 @@ pub fn iterate<M: LinearModel, P: Residuals>(
     let termination = loop {
         let linearization = match counted.linearize() {
             Ok(linearization) => linearization,
-            Err(source) if k == 0 => {
+            Err(source) if k == 0 && !evaluator.out_of_time() => {
                 return Err(SolverError::Problem {
                     solver: Linear::NAME.into(),
                     source,
@@ -484,7 +474,10 @@ impl Backend for Linear {
     fn read_options(reader: &mut OptionReader) -> Result<Options, SolverError> {
         Options::read(reader)
     }
-    fn solve<P: Solvable>(context: &RunContext<P>, options: &Options) -> Result<SolverOutcome, SolverError> {
+}
+
+impl<P: Residuals + LinearModelSource> Solve<P> for Linear {
+    fn solve(context: &RunContext<P>, options: &Options) -> Result<SolverOutcome, SolverError> {
         identify(&context.evaluator, &context.x0, options)
     }
 }

@@ -33,7 +33,7 @@
 
 mod adapter;
 
-use crate::backend::{Backend, RunContext, Solvable, SolverOutcome};
+use crate::backend::{Backend, RunContext, Solve, SolverOutcome};
 use crate::error::SolverError;
 use crate::evaluation::Evaluator;
 use crate::identifiability::{identifiable_basis, DEFAULT_RANK_TOLERANCE};
@@ -491,8 +491,10 @@ impl Backend for Lm {
     fn read_options(reader: &mut OptionReader) -> Result<Options, SolverError> {
         Options::read(reader)
     }
+}
 
-    fn solve<P: Solvable>(context: &RunContext<P>, options: &Options) -> Result<SolverOutcome, SolverError> {
+impl<P: Jacobian> Solve<P> for Lm {
+    fn solve(context: &RunContext<P>, options: &Options) -> Result<SolverOutcome, SolverError> {
         minimize(&context.evaluator, &context.x0, options)
     }
 }

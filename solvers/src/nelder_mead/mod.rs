@@ -15,16 +15,15 @@
 //! its start simplex); the run is `Diverged` when no vertex has a finite value.
 
 use crate::argmin_observer::{Cost, Tracker};
-use crate::backend::{Backend, RunContext, Solvable, SolverOutcome};
+use crate::backend::{Backend, RunContext, Solve, SolverOutcome};
 use crate::error::SolverError;
 use crate::evaluation::{CostKind, Evaluator, Objective};
 use crate::options::OptionReader;
-use crate::problem::{Residuals, Vector};
+use crate::problem::{Merit, Residuals, Vector};
 use crate::record::{Termination, TerminationStatus};
 use argmin::core::observers::ObserverMode;
 use argmin::core::{Executor, TerminationReason};
 use argmin::solver::neldermead::NelderMead as ArgminNelderMead;
-use std::time::Duration;
 
 /// Options of `nelder-mead`.
 #[derive(Debug, Clone, PartialEq)]
@@ -39,25 +38,22 @@ pub struct Options {
     pub sd_tolerance: f64,
     /// Absolute step along each axis from x₀ to the other start vertices.
     pub initial_step: f64,
-    /// Wall-time limit in seconds; 0 for none.
-    pub max_seconds: f64,
 }
 
 impl Default for Options {
-    /// Sum of squares, 5000 iterations, sd-tolerance 1e-15, step 0.002, no time limit.
+    /// Sum of squares, 5000 iterations, sd-tolerance 1e-15, step 0.002.
     fn default() -> Self {
         Options {
             cost: CostKind::SumOfSquares,
             max_iterations: 5000,
             sd_tolerance: 1e-15,
             initial_step: 0.002,
-            max_seconds: 0.0,
         }
     }
 }
 
 impl Options {
-    /// Read and validate `cost`, `max-iterations`, `sd-tolerance`, `initial-step`, `max-seconds`.
+    /// Read and validate `cost`, `max-iterations`, `sd-tolerance`, `initial-step`.
     pub fn read(reader: &mut OptionReader) -> Result<Options, SolverError> {
         let d = Options::default();
         let kinds = [CostKind::SumOfSquares, CostKind::Merit];
@@ -91,19 +87,11 @@ impl Options {
         if initial_step <= 0.0 {
             return Err(reader.invalid("initial-step", initial_step, "must be > 0"));
         }
-        let max_seconds = reader.f64_in(
-            "max-seconds",
-            d.max_seconds,
-            0.0,
-            1e9,
-            "wall-time limit in seconds, 0 = none (a limit makes results machine-dependent)",
-        )?;
         Ok(Options {
             cost,
             max_iterations,
             sd_tolerance,
             initial_step,
-            max_seconds,
         })
     }
 }
@@ -129,14 +117,6 @@ pub fn minimize<P: Residuals>(
             ),
         });
     }
-    if !(options.initial_step.is_finite() && options.initial_step > 0.0) {
-        return Err(SolverError::InvalidOption {
-            solver: NelderMead::NAME.into(),
-            option: "initial-step".into(),
-            value: options.initial_step.to_string(),
-            reason: "must be finite and > 0".into(),
-        });
-    }
     let simplex: Vec<Vector> = std::iter::once(x0.clone())
         .chain((0..n).map(|i| {
             let mut vertex = x0.clone();
@@ -157,11 +137,9 @@ pub fn minimize<P: Residuals>(
     let mut executor = Executor::new(Cost(&tracker), solver)
         .configure(|state| state.max_iters(max_iterations))
         .add_observer(tracker.observer(), ObserverMode::Always);
-    // 0 (and anything that is not a valid duration) means no limit.
-    if let Ok(limit) = Duration::try_from_secs_f64(options.max_seconds) {
-        if !limit.is_zero() {
-            executor = executor.timeout(limit);
-        }
+    // The run's time budget (max-seconds), as argmin's timeout.
+    if let Some(remaining) = evaluator.counters().remaining() {
+        executor = executor.timeout(remaining);
     }
     let outcome = tracker.outcome(
         executor.run(),
@@ -189,10 +167,7 @@ fn termination(reason: &TerminationReason, options: &Options, iterations: usize)
         ),
         TerminationReason::Timeout => Termination::new(
             TerminationStatus::BudgetExhausted,
-            format!(
-                "max-seconds = {} reached after {iterations} iterations",
-                options.max_seconds
-            ),
+            format!("time limit reached after {iterations} iterations"),
         ),
         _ => return None,
     })
@@ -210,8 +185,10 @@ impl Backend for NelderMead {
     fn read_options(reader: &mut OptionReader) -> Result<Options, SolverError> {
         Options::read(reader)
     }
+}
 
-    fn solve<P: Solvable>(context: &RunContext<P>, options: &Options) -> Result<SolverOutcome, SolverError> {
+impl<P: Merit> Solve<P> for NelderMead {
+    fn solve(context: &RunContext<P>, options: &Options) -> Result<SolverOutcome, SolverError> {
         let kind = options.cost;
         let objective = |x: &Vector| context.evaluator.scalar(kind, x);
         minimize(&context.evaluator, &objective, &context.x0, options)

@@ -16,12 +16,12 @@
 //! (`converged`) when the best objective reaches `target-cost`.
 
 use crate::argmin_observer::{Cost, Tracker};
-use crate::backend::{Backend, RunContext, Solvable, SolverOutcome};
-use crate::bounds::{BoundOptions, Bounds};
+use crate::backend::{Backend, RunContext, Solve, SolverOutcome};
+use crate::bounds::Bounds;
 use crate::error::SolverError;
 use crate::evaluation::{CostKind, Evaluator, Objective};
 use crate::options::OptionReader;
-use crate::problem::{Residuals, Vector};
+use crate::problem::{Merit, Residuals, Vector};
 use crate::record::{Termination, TerminationStatus};
 use argmin::core::observers::ObserverMode;
 use argmin::core::{CostFunction, Executor, TerminationReason};
@@ -34,8 +34,6 @@ use rand_chacha::ChaCha8Rng;
 pub struct Options {
     /// What the back end minimises: ½‖r‖² or the problem's fitness.
     pub cost: CostKind,
-    /// The search box.
-    pub bounds: BoundOptions,
     /// Particles in the swarm.
     pub particles: usize,
     /// Iteration budget (each iteration evaluates every particle once).
@@ -51,16 +49,11 @@ pub struct Options {
 }
 
 impl Default for Options {
-    /// ½‖r‖², the thesis's ±0.005 box, 40 particles × 1000 iterations, SPSO 2011's
+    /// ½‖r‖², 40 particles × 1000 iterations, SPSO 2011's
     /// weights, target cost 0.
     fn default() -> Self {
         Options {
             cost: CostKind::SumOfSquares,
-            bounds: BoundOptions {
-                lower: -BoundOptions::THESIS_BOUND,
-                upper: BoundOptions::THESIS_BOUND,
-                group_bounds: String::new(),
-            },
             particles: 40,
             max_iterations: 1000,
             inertia: 0.721,
@@ -72,7 +65,7 @@ impl Default for Options {
 }
 
 impl Options {
-    /// Read and validate `cost`, the bounds, `particles`, `max-iterations`, `inertia`,
+    /// Read and validate `cost`, `particles`, `max-iterations`, `inertia`,
     /// `cognitive`, `social`, `target-cost`.
     pub fn read(reader: &mut OptionReader) -> Result<Options, SolverError> {
         let d = Options::default();
@@ -83,7 +76,6 @@ impl Options {
             &kinds.map(CostKind::as_str),
             "objective: 1/2 |r|^2 or the problem's fitness (thesis Eq. 5.3-5.4)",
         )?];
-        let bounds = BoundOptions::read(reader)?;
         let particles = reader.usize_in("particles", d.particles, 2, 1_000_000, "particles in the swarm")?;
         let max_iterations = reader.usize_in(
             "max-iterations",
@@ -109,7 +101,6 @@ impl Options {
         )?;
         Ok(Options {
             cost,
-            bounds,
             particles,
             max_iterations,
             inertia,
@@ -127,8 +118,8 @@ pub const MAX_BOUND: f64 = 1e100;
 /// drawn from `seed`.
 ///
 /// `objective` must evaluate through `evaluator`, which also records the history
-/// (framework cost ½‖r‖² at the swarm's best point). `options.cost` and
-/// `options.bounds` are not used here: the objective and the box are given.
+/// (framework cost ½‖r‖² at the swarm's best point). `options.cost` is not used
+/// here: the objective is given.
 pub fn minimize<P: Residuals>(
     evaluator: &Evaluator<P>,
     objective: &Objective,
@@ -196,15 +187,19 @@ pub fn minimize<P: Residuals>(
     particles.sort_by(|a, b| a.cost.total_cmp(&b.cost));
     let max_iterations = options.max_iterations as u64;
     let target_cost = options.target_cost;
-    let result = Executor::new(cost, swarm.with_rng_generator(rng))
+    let mut executor = Executor::new(cost, swarm.with_rng_generator(rng))
         .configure(|state| {
             state
                 .population(particles)
                 .max_iters(max_iterations)
                 .target_cost(target_cost)
         })
-        .add_observer(tracker.observer(), ObserverMode::Always)
-        .run();
+        .add_observer(tracker.observer(), ObserverMode::Always);
+    // The run's time budget (max-seconds), as argmin's timeout.
+    if let Some(remaining) = evaluator.counters().remaining() {
+        executor = executor.timeout(remaining);
+    }
+    let result = executor.run();
     Ok(tracker.outcome(
         result,
         &start,
@@ -238,6 +233,9 @@ fn termination(reason: &TerminationReason, options: &Options) -> Option<Terminat
                 options.max_iterations, options.particles
             ),
         ),
+        TerminationReason::Timeout => {
+            Termination::new(TerminationStatus::BudgetExhausted, "time limit reached")
+        }
         _ => return None,
     })
 }
@@ -249,23 +247,23 @@ impl Backend for Pso {
     const NAME: &'static str = "pso";
     const SUMMARY: &'static str =
         "particle swarm (argmin, SPSO 2011 weights) in a box on 1/2 |r|^2 or the fitness; no derivatives";
+    const BOX_OPTIONS: Option<&'static str> = Some("");
     type Options = Options;
 
     fn read_options(reader: &mut OptionReader) -> Result<Options, SolverError> {
         Options::read(reader)
     }
+}
 
-    fn solve<P: Solvable>(context: &RunContext<P>, options: &Options) -> Result<SolverOutcome, SolverError> {
-        let bounds = options
-            .bounds
-            .bounds_for(Self::NAME, &context.evaluator.problem().parameters())?;
+impl<P: Merit> Solve<P> for Pso {
+    fn solve(context: &RunContext<P>, options: &Options) -> Result<SolverOutcome, SolverError> {
         let kind = options.cost;
         let objective = |x: &Vector| context.evaluator.scalar(kind, x);
         minimize(
             &context.evaluator,
             &objective,
             &context.x0,
-            &bounds,
+            &context.bounds,
             options,
             context.seed,
         )

@@ -20,8 +20,8 @@
 
 mod subproblem;
 
-use crate::backend::{Backend, RunContext, Solvable, SolverOutcome};
-use crate::bounds::{BoundOptions, Bounds};
+use crate::backend::{Backend, RunContext, Solve, SolverOutcome};
+use crate::bounds::Bounds;
 use crate::error::SolverError;
 use crate::evaluation::Evaluator;
 use crate::options::OptionReader;
@@ -35,8 +35,6 @@ pub const ACCEPT: f64 = 1e-3;
 /// Options of `qp`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Options {
-    /// Box bounds on the parameters (`lower`, `upper`, `group-bounds`).
-    pub bounds: BoundOptions,
     /// Trust-region radius at the start (∞-norm of the step, in parameter units).
     pub initial_radius: f64,
     /// Stop when an accepted step reduces the cost by at most `ftol`·cost.
@@ -50,14 +48,9 @@ pub struct Options {
 }
 
 impl Default for Options {
-    /// The thesis's ±0.005 bounds, radius 1, tolerances 1e-12, 1e-12, 1e-14, 200 iterations.
+    /// Radius 1, tolerances 1e-12, 1e-12, 1e-14, 200 iterations.
     fn default() -> Self {
         Options {
-            bounds: BoundOptions {
-                lower: -BoundOptions::THESIS_BOUND,
-                upper: BoundOptions::THESIS_BOUND,
-                group_bounds: String::new(),
-            },
             initial_radius: 1.0,
             ftol: 1e-12,
             xtol: 1e-12,
@@ -68,10 +61,9 @@ impl Default for Options {
 }
 
 impl Options {
-    /// Read and validate the bound options, `initial-radius`, `ftol`, `xtol`, `gtol`, `max-iterations`.
+    /// Read and validate `initial-radius`, `ftol`, `xtol`, `gtol`, `max-iterations`.
     pub fn read(reader: &mut OptionReader) -> Result<Options, SolverError> {
         let d = Options::default();
-        let bounds = BoundOptions::read(reader)?;
         let initial_radius = reader.f64_in(
             "initial-radius",
             d.initial_radius,
@@ -111,7 +103,6 @@ impl Options {
             "budget of trust-region steps (QP solves)",
         )?;
         Ok(Options {
-            bounds,
             initial_radius,
             ftol,
             xtol,
@@ -175,15 +166,6 @@ pub fn minimize<P: Jacobian>(
             "{} trial point(s) had failed or non-finite residuals and were rejected (first {first})",
             run.bad_trials
         ));
-    }
-    let at_bounds = run.at_bounds();
-    outcome
-        .diagnostics
-        .insert("parameters-at-bounds".into(), at_bounds.len() as f64);
-    if !at_bounds.is_empty() {
-        outcome
-            .notes
-            .push(format!("parameters at a bound: {}", at_bounds.join(", ")));
     }
     Ok(outcome)
 }
@@ -251,6 +233,12 @@ impl<P: Jacobian> Run<'_, '_, P> {
                 );
             }
             loop {
+                if self.evaluator.out_of_time() {
+                    return Termination::new(
+                        BudgetExhausted,
+                        format!("time limit reached at iteration {}", self.iteration),
+                    );
+                }
                 if self.iteration >= o.max_iterations {
                     return Termination::new(
                         BudgetExhausted,
@@ -351,24 +339,6 @@ impl<P: Jacobian> Run<'_, '_, P> {
         }
         (residuals, cost)
     }
-
-    /// Names of the parameters at a bound (lower < upper), with the side.
-    fn at_bounds(&self) -> Vec<String> {
-        let params = self.evaluator.problem().parameters();
-        (0..self.x.len())
-            .filter(|&i| self.bounds.lower[i] < self.bounds.upper[i])
-            .filter_map(|i| {
-                let side = if self.x[i] <= self.bounds.lower[i] {
-                    "lower"
-                } else if self.x[i] >= self.bounds.upper[i] {
-                    "upper"
-                } else {
-                    return None;
-                };
-                Some(format!("{} ({side})", params[i].name))
-            })
-            .collect()
-    }
 }
 
 /// Back end `qp`.
@@ -378,16 +348,16 @@ impl Backend for Qp {
     const NAME: &'static str = "qp";
     const SUMMARY: &'static str =
         "box-bounded Gauss-Newton, each step a QP solved by clarabel, in a box trust region";
+    const BOX_OPTIONS: Option<&'static str> = Some("");
     type Options = Options;
 
     fn read_options(reader: &mut OptionReader) -> Result<Options, SolverError> {
         Options::read(reader)
     }
+}
 
-    fn solve<P: Solvable>(context: &RunContext<P>, options: &Options) -> Result<SolverOutcome, SolverError> {
-        let bounds = options
-            .bounds
-            .bounds_for(Self::NAME, &context.evaluator.problem().parameters())?;
-        minimize(&context.evaluator, &context.x0, &bounds, options)
+impl<P: Jacobian> Solve<P> for Qp {
+    fn solve(context: &RunContext<P>, options: &Options) -> Result<SolverOutcome, SolverError> {
+        minimize(&context.evaluator, &context.x0, &context.bounds, options)
     }
 }
