@@ -108,7 +108,11 @@ fn derivative_free_back_ends_improve_validation_at_least_tenfold() {
     let x0 = Vector::zeros(problem.layout().len());
     for (solver, opts) in [
         ("nelder-mead", options(&[])),
-        ("ga", options(&[("generations", "400")])),
+        // The thesis's box (Fig. 6.8): the default box (±0.1 rad, ±0.05 m) is for real robots.
+        (
+            "ga",
+            options(&[("generations", "400"), ("lower", "-0.005"), ("upper", "0.005")]),
+        ),
         (
             "pso",
             options(&[("lower", "-0.015"), ("upper", "0.015"), ("max-iterations", "400")]),

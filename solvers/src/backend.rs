@@ -239,7 +239,18 @@ pub fn run_backend<B: Solve<P>, P: Residuals>(
             source,
         })?;
     let started = Instant::now();
-    let outcome = B::solve(&context, &options)?;
+    let outcome = match B::solve(&context, &options) {
+        // The budget ran out before the back end's first evaluation: the start stands.
+        Err(SolverError::Problem { .. }) if counters.timed_out() => SolverOutcome::new(
+            x0.clone(),
+            Termination::new(
+                TerminationStatus::BudgetExhausted,
+                "no evaluation within the time limit",
+            ),
+            0,
+        ),
+        other => other?,
+    };
     let solve_seconds = started.elapsed().as_secs_f64();
     let final_cost = context.evaluator.uncounted_cost(&outcome.x).unwrap_or(f64::NAN);
     let names: Vec<String> = parameters.into_iter().map(|p| p.name).collect();
@@ -346,6 +357,33 @@ mod tests {
         fn linear_model<'a>(&'a self, x0: &Vector, _: LinearConfig) -> Result<Self::Model<'a>, ProblemError> {
             Ok(JacobianModel::new(self, x0))
         }
+    }
+
+    /// Every back end stops on the common time budget, whatever it was doing: a
+    /// budget that is spent at once leaves the start point, `budget-exhausted`.
+    #[test]
+    fn every_back_end_keeps_the_time_budget() {
+        let given: OptionMap = [("max-seconds".to_string(), "1e-9".to_string())].into();
+        for name in registry::SOLVER_NAMES {
+            let record = registry::run(name, &given, &Shift, &Vector::zeros(1), 1).unwrap();
+            assert_eq!(
+                record.termination.status,
+                TerminationStatus::BudgetExhausted,
+                "{name}"
+            );
+            assert!(
+                record
+                    .termination
+                    .message
+                    .starts_with("time limit max-seconds = 0.000000001 s reached"),
+                "{name}: {}",
+                record.termination.message
+            );
+        }
+        // A budget that is not spent changes nothing.
+        let ample: OptionMap = [("max-seconds".to_string(), "100".to_string())].into();
+        let record = registry::run("lm", &ample, &Shift, &Vector::zeros(1), 1).unwrap();
+        assert_eq!(record.termination.status, TerminationStatus::Converged);
     }
 
     /// A NaN or infinite start is a setup error for every back end: before, `pso`

@@ -24,6 +24,7 @@ pub mod problem;
 pub mod record;
 pub mod registry;
 
+pub mod cmaes;
 pub mod ga;
 pub mod ga_lm;
 pub mod linear;

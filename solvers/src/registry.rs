@@ -5,7 +5,9 @@ use crate::error::SolverError;
 use crate::options::{OptionMap, OptionSpec};
 use crate::problem::Vector;
 use crate::record::RunRecord;
-use crate::{ga::Ga, ga_lm::GaLm, linear::Linear, lm::Lm, nelder_mead::NelderMead, pso::Pso, qp::Qp};
+use crate::{
+    cmaes::Cmaes, ga::Ga, ga_lm::GaLm, linear::Linear, lm::Lm, nelder_mead::NelderMead, pso::Pso, qp::Qp,
+};
 
 /// Names of all back ends, in listing order.
 pub const SOLVER_NAMES: &[&str] = &[
@@ -16,6 +18,7 @@ pub const SOLVER_NAMES: &[&str] = &[
     GaLm::NAME,
     Qp::NAME,
     Pso::NAME,
+    Cmaes::NAME,
 ];
 
 /// A back end's name, summary and options, for listings.
@@ -65,6 +68,10 @@ macro_rules! dispatch {
             }
             n if n == Pso::NAME => {
                 type $backend = Pso;
+                $body
+            }
+            n if n == Cmaes::NAME => {
+                type $backend = Cmaes;
                 $body
             }
             other => Err(unknown(other)),
