@@ -256,11 +256,18 @@ fn position_only_data_calibrate_with_every_back_end() {
     eprintln!("largest injected error {largest:.4}");
     for name in SOLVER_NAMES {
         let options: OptionMap = match *name {
-            "ga" => [("population", "60"), ("generations", "120")].as_slice(),
+            "ga" => [
+                ("population", "60"),
+                ("generations", "120"),
+                ("lower", "-0.02"),
+                ("upper", "0.02"),
+            ]
+            .as_slice(),
             "ga-lm" => [("ga.population", "40"), ("ga.generations", "40")].as_slice(),
             "nelder-mead" => [("max-iterations", "4000")].as_slice(),
-            // The thesis's box ±0.005 is narrower than some of the injected errors
-            // (σ = 0.003; the largest here is printed below): widen it.
+            // The bounded back ends search ±0.02: the thesis's box ±0.005 is narrower
+            // than some of the injected errors (σ = 0.003; the largest here is printed
+            // below), the default box (±0.05 m, ±0.1 rad) wider than the GA's budget.
             "qp" => [("lower", "-0.02"), ("upper", "0.02")].as_slice(),
             "pso" => [("lower", "-0.02"), ("upper", "0.02"), ("max-iterations", "300")].as_slice(),
             _ => [].as_slice(),
