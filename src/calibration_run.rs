@@ -10,7 +10,7 @@ use mrrcal_solvers::error::SolverError;
 use mrrcal_solvers::identifiability::{select_identifiable, DEFAULT_RANK_TOLERANCE};
 use mrrcal_solvers::options::OptionMap;
 use mrrcal_solvers::problem::{Jacobian, Vector};
-use mrrcal_solvers::record::{RunRecord, TerminationStatus};
+use mrrcal_solvers::record::RunRecord;
 use mrrcal_solvers::registry;
 use serde::Serialize;
 use std::collections::BTreeSet;
@@ -72,11 +72,7 @@ pub fn calibrate_measured(
         before: accuracy(&before_robot, d),
         after: accuracy(&after_robot, d),
     };
-    let failed = matches!(
-        record.termination.status,
-        TerminationStatus::Diverged | TerminationStatus::NumericalError
-    ) || !record.final_cost.is_finite()
-        || record.final_cost > record.initial_cost;
+    let failed = !record.is_usable();
     Ok(CalibrationRun {
         data: measure(measured),
         validation: validation.map(measure),

@@ -13,7 +13,7 @@ use mrrcal_problems::params::{ModelErrors, ParameterLayout};
 use mrrcal_problems::robot::{Robot, Target};
 use mrrcal_problems::rotation::{pry_from_matrix, PryInverse};
 use mrrcal_problems::simulate::{simulate, Noise, SimulationSpec};
-use mrrcal_solvers::backend::run_backend;
+use mrrcal_solvers::backend::{run_backend, Start};
 use mrrcal_solvers::error::SolverError;
 use mrrcal_solvers::linear::{ErrorModel, Linear, LinearConfig, LinearModel, LinearModelSource, RowKind};
 use mrrcal_solvers::options::OptionMap;
@@ -64,7 +64,11 @@ fn run(problem: &CalibrationProblem, options: &[(&str, &str)]) -> Result<RunReco
         .iter()
         .map(|(k, v)| (k.to_string(), v.to_string()))
         .collect();
-    run_backend::<Linear, _>(&map, problem, &Vector::zeros(problem.layout().len()), 1)
+    run_backend::<Linear, _>(
+        &map,
+        problem,
+        Start::new(&Vector::zeros(problem.layout().len()), 1),
+    )
 }
 
 fn validation_accuracy(problem: &CalibrationProblem, record: &RunRecord, validation: &Dataset) -> Accuracy {

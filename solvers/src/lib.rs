@@ -5,8 +5,10 @@
 //! r(x) with, as capabilities, its Jacobian, a merit function, residual blocks and a
 //! linearised model (see [`problem`], [`problem::LinearModelSource`]).
 //!
-//! Every back end is a folder with a [`backend::Backend`] implementation, evaluates
-//! the problem only through the counting [`evaluation::Evaluator`], and returns a
+//! Every back end is a folder with a [`backend::Backend`] implementation (name,
+//! options) and a [`backend::Solve`] implementation for the problems that have the
+//! capabilities it uses; it evaluates the problem only through the counting
+//! [`evaluation::Evaluator`] (which also keeps the time budget), and returns a
 //! [`record::SolverOutcome`] that [`backend::run_backend`] turns into the common
 //! [`record::RunRecord`]. Set-up errors are [`error::SolverError`]; numerical
 //! outcomes are a [`record::TerminationStatus`].

@@ -1,5 +1,6 @@
 //! Back end `qp`: Gauss–Newton on the nonlinear formulation (Lin 2008, Eq. 1.7) kept
-//! inside box bounds on Δg — the bounds of the thesis's GA search (±0.005, Fig. 6.8) —
+//! inside the run's box on Δg (the set-up's box, see [`crate::bounds`]; the thesis's GA
+//! searches ±0.005, Fig. 6.8) —
 //! with each step the bounded linear least-squares problem solved as a QP by Clarabel
 //! (see `subproblem.rs`).
 //!
