@@ -115,6 +115,11 @@ fn ga_on_the_reconfigured_mrr1_reaches_the_fitness_of_fig_7_5() {
         &d("one/validation.csv"),
         "--solver",
         "ga",
+        // The thesis's box (Fig. 6.8); the default box (±0.05 m, ±0.1 rad) is for real robots.
+        "--opt",
+        "lower=-0.005",
+        "--opt",
+        "upper=0.005",
         "--out",
         &d("ga.toml"),
         "--json",
@@ -188,7 +193,8 @@ fn reconfigured_mrr1_calibrates_with_lm_and_ga() {
         )
     };
     let (before, lm) = calibrate("lm", &[]);
-    let (_, ga) = calibrate("ga", &["--opt", "generations=400"]);
+    let thesis_box = ["--opt", "lower=-0.005", "--opt", "upper=0.005"];
+    let (_, ga) = calibrate("ga", &[&["--opt", "generations=400"][..], &thesis_box].concat());
     eprintln!("validation RMS position: nominal {before:.3e}, lm {lm:.3e}, ga {ga:.3e} m");
     assert!(lm < 3e-5, "{lm}");
     assert!(ga < before / 10.0, "{ga} vs {before}");

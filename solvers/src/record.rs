@@ -150,7 +150,7 @@ impl RunRecord {
     /// One line in the manner of Ceres's `Summary::BriefReport`: back end, status,
     /// iterations, evaluations, costs, time and the termination message, e.g.
     /// `lm: converged after 7 iterations (8 residual, 7 Jacobian evaluations), cost
-    /// 1.2e1 -> 3.4e-5 in 0.002 s: gtol reached …`.
+    /// 1.234e1 -> 3.400e-5 in 0.002 s: gtol reached …`.
     pub fn brief(&self) -> String {
         format!(
             "{}: {} after {} iterations ({} residual, {} Jacobian evaluations), cost {:.3e} -> {:.3e} \
@@ -205,5 +205,58 @@ impl SolverOutcome {
             diagnostics: BTreeMap::new(),
             notes: Vec::new(),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn record(status: TerminationStatus, initial_cost: f64, final_cost: f64) -> RunRecord {
+        RunRecord {
+            solver: "lm".into(),
+            options_given: BTreeMap::new(),
+            options_used: BTreeMap::new(),
+            seed: 1,
+            termination: Termination::new(status, "gtol reached"),
+            iterations: 7,
+            residual_evaluations: 8,
+            jacobian_evaluations: 7,
+            initial_cost,
+            final_cost,
+            parameter_names: vec!["x0".into()],
+            parameters: vec![1.0],
+            history: Vec::new(),
+            phases: Vec::new(),
+            diagnostics: BTreeMap::new(),
+            notes: Vec::new(),
+            solve_seconds: 0.0021,
+        }
+    }
+
+    #[test]
+    fn usable_results_are_finite_no_worse_than_the_start_and_not_failures() {
+        use TerminationStatus::*;
+        for status in [Converged, AtBound, BudgetExhausted, Stalled] {
+            assert!(record(status, 2.0, 1.0).is_usable(), "{status:?}");
+            assert!(
+                !record(status, 2.0, 3.0).is_usable(),
+                "{status:?} worse than the start"
+            );
+            assert!(!record(status, 2.0, f64::NAN).is_usable(), "{status:?} NaN");
+        }
+        for status in [Diverged, NumericalError] {
+            assert!(!record(status, 2.0, 1.0).is_usable(), "{status:?}");
+        }
+    }
+
+    #[test]
+    fn brief_is_one_line_with_the_counts_costs_and_message() {
+        let line = record(TerminationStatus::AtBound, 12.34, 3.4e-5).brief();
+        assert_eq!(
+            line,
+            "lm: at-bound after 7 iterations (8 residual, 7 Jacobian evaluations), \
+             cost 1.234e1 -> 3.400e-5 in 0.002 s: gtol reached"
+        );
     }
 }

@@ -683,6 +683,7 @@ fn invalid_options_are_rejected() {
         ("tolerance", "-1"),
         ("tolerance", "nan"),
         ("max-iterations", "many"),
+        ("max-iterations", "18446744073709551615"),
         ("relaxation", "0"),
         ("relaxation", "2.5"),
         ("forgetting", "1"),

@@ -77,6 +77,9 @@ use crate::options::OptionReader;
 use crate::problem::{Residuals, Vector};
 use crate::record::{Termination, TerminationStatus};
 
+/// Largest `max-iterations` (each compensation keeps a history record).
+pub const MAX_ITERATIONS: usize = 1_000_000;
+
 /// RMSE growth, relative to the first iteration's, beyond which the run is `Diverged`.
 pub const DIVERGENCE_FACTOR: f64 = 1e6;
 
@@ -177,7 +180,13 @@ impl Options {
             d.tolerance,
             "stop when the RMS pose error (Eq. 4.31c) is at most this",
         )?;
-        let max_iterations = reader.parse("max-iterations", d.max_iterations, "maximum compensations")?;
+        let max_iterations = reader.usize_in(
+            "max-iterations",
+            d.max_iterations,
+            0,
+            MAX_ITERATIONS,
+            "maximum compensations",
+        )?;
         let relaxation = reader.parse(
             "relaxation",
             d.relaxation,
