@@ -14,7 +14,8 @@
 //! form); the points reported are always projections, so the result is in the box.
 //!
 //! # Runs and restarts
-//! The first run's mean is the start point (projected into the box); each of the
+//! The start point (projected into the box) is evaluated first, so the result is never
+//! worse than it, and is the first run's mean; each of the
 //! `restarts` further runs doubles the population λ (IPOP) and starts from a mean
 //! uniform in the box. The crate's own IPOP/BIPOP restarter is not used: it draws
 //! every run's mean uniformly in one range for all coordinates and cannot start from
@@ -303,14 +304,26 @@ pub fn minimize<P: Residuals>(
         }
         value + PENALTY * (1.0 + value.abs()) * outside
     };
+    // The start itself is a candidate: the result is never worse than it.
+    evaluate(&::cmaes::DVector::from_vec(space.of(&start)));
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let mut evaluations = 0;
+    let mut evaluations = 1;
     let mut generation = 0;
     let mut runs = 0;
     let mut lambda = options.population;
     let mut termination = None;
     let mut last_message = String::new();
     for run in 0..=options.restarts {
+        if evaluations >= options.max_evaluations {
+            termination = Some(Termination::new(
+                TerminationStatus::BudgetExhausted,
+                format!(
+                    "{evaluations} evaluations of max-evaluations = {} used ({last_message})",
+                    options.max_evaluations
+                ),
+            ));
+            break;
+        }
         let mean = if run == 0 {
             space.of(&start)
         } else {
@@ -321,7 +334,7 @@ pub fn minimize<P: Residuals>(
             .tol_fun(options.tol_fun)
             .tol_fun_hist(options.tol_fun)
             .tol_x(options.tol_x * options.sigma0)
-            .max_function_evals(options.max_evaluations.saturating_sub(evaluations));
+            .max_function_evals(options.max_evaluations - evaluations);
         if lambda > 0 {
             settings = settings.population_size(lambda);
         }
@@ -362,13 +375,10 @@ pub fn minimize<P: Residuals>(
             ));
             break;
         }
-        if evaluations >= options.max_evaluations || ended.contains(&TerminationReason::MaxTime) {
+        if ended.contains(&TerminationReason::MaxTime) {
             termination = Some(Termination::new(
                 TerminationStatus::BudgetExhausted,
-                format!(
-                    "{evaluations} evaluations of max-evaluations = {} used ({last_message})",
-                    options.max_evaluations
-                ),
+                format!("time limit reached after {evaluations} evaluations ({last_message})"),
             ));
             break;
         }
