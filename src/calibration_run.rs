@@ -9,7 +9,7 @@ use mrrcal_problems::robot::{CalibrationInfo, Robot};
 use mrrcal_solvers::error::SolverError;
 use mrrcal_solvers::options::OptionMap;
 use mrrcal_solvers::problem::Vector;
-use mrrcal_solvers::record::{RunRecord, TerminationStatus};
+use mrrcal_solvers::record::RunRecord;
 use mrrcal_solvers::registry;
 use serde::Serialize;
 
@@ -143,11 +143,7 @@ pub fn calibrate_measured(
         before: accuracy(&before_robot, d),
         after: accuracy(&after_robot, d),
     };
-    let failed = matches!(
-        record.termination.status,
-        TerminationStatus::Diverged | TerminationStatus::NumericalError
-    ) || !record.final_cost.is_finite()
-        || record.final_cost > record.initial_cost;
+    let failed = !record.is_usable();
     Ok(CalibrationRun {
         setup: None,
         data: measure(measured),

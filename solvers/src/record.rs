@@ -11,7 +11,10 @@ use std::collections::BTreeMap;
 pub enum TerminationStatus {
     /// A convergence test of the back end was met (tolerance, fitness limit, …).
     Converged,
-    /// The iteration or evaluation budget ran out first.
+    /// A convergence test was met with parameters on a bound of the box (within
+    /// 1e-12 of its width): the minimum in the box, possibly not the problem's.
+    AtBound,
+    /// The iteration, evaluation or time budget (`max-seconds`) ran out first.
     BudgetExhausted,
     /// No further progress possible although no convergence test was met
     /// (e.g. the step became too small at a non-stationary point).
@@ -27,6 +30,7 @@ impl TerminationStatus {
     pub fn as_str(self) -> &'static str {
         match self {
             TerminationStatus::Converged => "converged",
+            TerminationStatus::AtBound => "at-bound",
             TerminationStatus::BudgetExhausted => "budget-exhausted",
             TerminationStatus::Stalled => "stalled",
             TerminationStatus::Diverged => "diverged",
@@ -131,6 +135,38 @@ pub struct RunRecord {
 }
 
 impl RunRecord {
+    /// Whether the result is a model one may use: the run did not diverge or fail
+    /// numerically, and its final cost is finite and no higher than the start's.
+    /// (`at-bound`, `stalled` and `budget-exhausted` results are usable: the best
+    /// point found; the status says how far to trust it.)
+    pub fn is_usable(&self) -> bool {
+        !matches!(
+            self.termination.status,
+            TerminationStatus::Diverged | TerminationStatus::NumericalError
+        ) && self.final_cost.is_finite()
+            && self.final_cost <= self.initial_cost
+    }
+
+    /// One line in the manner of Ceres's `Summary::BriefReport`: back end, status,
+    /// iterations, evaluations, costs, time and the termination message, e.g.
+    /// `lm: converged after 7 iterations (8 residual, 7 Jacobian evaluations), cost
+    /// 1.234e1 -> 3.400e-5 in 0.002 s: gtol reached …`.
+    pub fn brief(&self) -> String {
+        format!(
+            "{}: {} after {} iterations ({} residual, {} Jacobian evaluations), cost {:.3e} -> {:.3e} \
+             in {:.3} s: {}",
+            self.solver,
+            self.termination.status.as_str(),
+            self.iterations,
+            self.residual_evaluations,
+            self.jacobian_evaluations,
+            self.initial_cost,
+            self.final_cost,
+            self.solve_seconds,
+            self.termination.message
+        )
+    }
+
     /// The record with its wall time zeroed: identical inputs and seed give
     /// byte-identical serialisations of this.
     pub fn without_timing(&self) -> RunRecord {
@@ -169,5 +205,58 @@ impl SolverOutcome {
             diagnostics: BTreeMap::new(),
             notes: Vec::new(),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn record(status: TerminationStatus, initial_cost: f64, final_cost: f64) -> RunRecord {
+        RunRecord {
+            solver: "lm".into(),
+            options_given: BTreeMap::new(),
+            options_used: BTreeMap::new(),
+            seed: 1,
+            termination: Termination::new(status, "gtol reached"),
+            iterations: 7,
+            residual_evaluations: 8,
+            jacobian_evaluations: 7,
+            initial_cost,
+            final_cost,
+            parameter_names: vec!["x0".into()],
+            parameters: vec![1.0],
+            history: Vec::new(),
+            phases: Vec::new(),
+            diagnostics: BTreeMap::new(),
+            notes: Vec::new(),
+            solve_seconds: 0.0021,
+        }
+    }
+
+    #[test]
+    fn usable_results_are_finite_no_worse_than_the_start_and_not_failures() {
+        use TerminationStatus::*;
+        for status in [Converged, AtBound, BudgetExhausted, Stalled] {
+            assert!(record(status, 2.0, 1.0).is_usable(), "{status:?}");
+            assert!(
+                !record(status, 2.0, 3.0).is_usable(),
+                "{status:?} worse than the start"
+            );
+            assert!(!record(status, 2.0, f64::NAN).is_usable(), "{status:?} NaN");
+        }
+        for status in [Diverged, NumericalError] {
+            assert!(!record(status, 2.0, 1.0).is_usable(), "{status:?}");
+        }
+    }
+
+    #[test]
+    fn brief_is_one_line_with_the_counts_costs_and_message() {
+        let line = record(TerminationStatus::AtBound, 12.34, 3.4e-5).brief();
+        assert_eq!(
+            line,
+            "lm: at-bound after 7 iterations (8 residual, 7 Jacobian evaluations), \
+             cost 1.234e1 -> 3.400e-5 in 0.002 s: gtol reached"
+        );
     }
 }
