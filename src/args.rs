@@ -4,6 +4,7 @@
 use crate::error::CliError;
 use crate::setup::{Knowledge, ModelPreset, ModelSpec, RobotSource, Unseen, WeightSpec};
 use clap::Args;
+use mrrcal_problems::io::measurements_csv::{AngleUnit, LengthUnit, ReadOptions, RotationFormat};
 use mrrcal_problems::three_point::ThreePointMethod;
 
 /// Where the robot comes from: `--robot R` or `--urdf FILE [--base LINK] [--tip LINK]`.
@@ -41,6 +42,72 @@ impl RobotArgs {
     pub fn source(&self) -> Result<RobotSource, CliError> {
         self.given()
             .ok_or_else(|| CliError::Usage("give the robot: --robot NAME|FILE.toml or --urdf FILE".into()))
+    }
+}
+
+/// How measurement files are read (docs/measurements.md), shared by every command
+/// that reads them.
+#[derive(Args, Debug, Clone, Default)]
+pub struct ColumnArgs {
+    /// Joint columns, comma-separated, one per joint variable in q order, when they
+    /// are named neither q1..qK nor by the robot's joint names.
+    #[arg(long, value_delimiter = ',', value_name = "COLS")]
+    pub joints: Option<Vec<String>>,
+    /// The joint angles' unit: deg or rad. Default: deg for q1..qK, rad for joint names.
+    #[arg(long, value_name = "deg|rad")]
+    pub angles: Option<AngleUnit>,
+    /// The unit of every length in the file (slides, positions, distances): m or mm. Default m.
+    #[arg(long, value_name = "m|mm")]
+    pub lengths: Option<LengthUnit>,
+    /// The measured position's three columns, e.g. x1,y1,z1.
+    #[arg(long, value_delimiter = ',', value_name = "X,Y,Z")]
+    pub point: Option<Vec<String>>,
+    /// The measured orientation's columns (9, 3 or 4, by --rotation-format).
+    #[arg(long, value_delimiter = ',', value_name = "COLS")]
+    pub rotation: Option<Vec<String>>,
+    /// How --rotation and --relative-to orientations are written: matrix, rotvec,
+    /// rpy (URDF's fixed-axis Rz·Ry·Rx, radians), quat-xyzw or quat-wxyz.
+    #[arg(long, default_value = "matrix", value_name = "FORMAT")]
+    pub rotation_format: RotationFormat,
+    /// Express every measurement in the frame of a body measured in the same frame:
+    /// its position columns, then its orientation in --rotation-format.
+    #[arg(long, value_delimiter = ',', value_name = "COLS")]
+    pub relative_to: Option<Vec<String>>,
+    /// Drop rows with an empty field in a used column (named in a note) instead of refusing the file.
+    #[arg(long)]
+    pub skip_incomplete: bool,
+    /// A column holding each row's σ of the measured position (weights w₁ = 1/σ per row).
+    #[arg(long, value_name = "COL")]
+    pub weight_column: Option<String>,
+    /// The unit of --weight-column: m or mm. Default: that of --lengths.
+    #[arg(long, value_name = "m|mm", requires = "weight_column")]
+    pub weight_unit: Option<LengthUnit>,
+}
+
+impl ColumnArgs {
+    /// The reader's options.
+    pub fn options(&self) -> Result<ReadOptions, CliError> {
+        let point = match &self.point {
+            None => None,
+            Some(cols) => Some(<[String; 3]>::try_from(cols.clone()).map_err(|c| {
+                CliError::Usage(format!(
+                    "--point: {} columns given, a position has three",
+                    c.len()
+                ))
+            })?),
+        };
+        Ok(ReadOptions {
+            joints: self.joints.clone(),
+            angles: self.angles,
+            lengths: self.lengths,
+            point,
+            rotation: self.rotation.clone(),
+            rotation_format: self.rotation_format,
+            relative_to: self.relative_to.clone(),
+            skip_incomplete: self.skip_incomplete,
+            weight_column: self.weight_column.clone(),
+            weight_unit: self.weight_unit,
+        })
     }
 }
 

@@ -4,7 +4,7 @@
 //! predicts ([`crate::analysis`]).
 
 use crate::analysis::identifiability_of;
-use crate::args::{Defaults, ModelArgs, RobotArgs};
+use crate::args::{ColumnArgs, Defaults, ModelArgs, RobotArgs};
 use crate::error::CliError;
 use crate::output::Outputs;
 use crate::setup::{prepare, Inputs};
@@ -32,6 +32,9 @@ pub struct AnalyzeArgs {
     /// Also write the analysis as JSON here.
     #[arg(long)]
     pub json: Option<PathBuf>,
+    /// How the measurement files are read.
+    #[command(flatten)]
+    pub columns: ColumnArgs,
     /// The calibration model (here --unseen defaults to free: the analysis shows what
     /// the data cannot see).
     #[command(flatten)]
@@ -53,6 +56,7 @@ pub fn run(args: &AnalyzeArgs) -> Result<(), CliError> {
         data: args.data.clone(),
         validation: args.validation.clone(),
         holdout: None,
+        columns: args.columns.options()?,
     };
     let prepared = prepare(&inputs, &args.model.spec(Defaults::ANALYZE)?)?;
     for note in &prepared.setup.notes {

@@ -1,6 +1,6 @@
 //! `mrrcal calibrate`: identify Δg from measurements, write the calibrated robot.
 
-use crate::args::{Defaults, ModelArgs, RobotArgs};
+use crate::args::{ColumnArgs, Defaults, ModelArgs, RobotArgs};
 use crate::calibration_run::{
     calibrate_measured, calibrated_robot, uncertainty, BeforeAfter, CalibrationRun,
 };
@@ -62,6 +62,9 @@ pub struct CalibrateArgs {
     /// accuracy is then that of the reassembled modules.
     #[arg(long, value_name = "ROBOT")]
     pub from: Option<String>,
+    /// How the measurement files are read.
+    #[command(flatten)]
+    pub columns: ColumnArgs,
     /// The calibration model.
     #[command(flatten)]
     pub model: ModelArgs,
@@ -128,6 +131,7 @@ pub fn run(args: &CalibrateArgs) -> Result<(), CliError> {
             })
             .transpose()
             .map_err(CliError::Usage)?,
+        columns: args.columns.options()?,
     };
     let spec = args.model.spec(Defaults::MEASURED)?;
     let prepared = prepare(&inputs, &spec)?;

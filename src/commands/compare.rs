@@ -8,7 +8,7 @@
 //! columns and the machine are reported and the rest is still identical.
 
 use crate::analysis::identifiability_of;
-use crate::args::{Defaults, ModelArgs, RobotArgs};
+use crate::args::{ColumnArgs, Defaults, ModelArgs, RobotArgs};
 use crate::calibration_run::VERSION;
 use crate::commands::{count_in, non_negative, parse_numbers, MAX_POSES, MAX_THREADS, MAX_TRIALS};
 use crate::compare::metrics::{Outcome, SuccessRule};
@@ -91,6 +91,9 @@ pub struct CompareArgs {
     /// The Markdown report to write; plots and CSV go beside it.
     #[arg(long)]
     pub out: PathBuf,
+    /// How the measurement files are read.
+    #[command(flatten)]
+    pub columns: ColumnArgs,
     /// The calibration model.
     #[command(flatten)]
     pub model: ModelArgs,
@@ -203,6 +206,7 @@ pub fn resolve_study(args: &CompareArgs) -> Result<Study, CliError> {
                 data: data.clone(),
                 validation: args.validation.clone(),
                 holdout: None,
+                columns: args.columns.options()?,
             };
             let prepared = prepare(&inputs, &model)?;
             let truth = args

@@ -4,7 +4,7 @@
 //! default for measurement files) the measurement frame is registered again (closed
 //! form, then `lm` on the six frame parameters), and with `--tool unknown` the tool.
 
-use crate::args::{Defaults, ModelArgs, RobotArgs};
+use crate::args::{ColumnArgs, Defaults, ModelArgs, RobotArgs};
 use crate::calibration_run::calibrate_measured;
 use crate::error::CliError;
 use crate::output::Outputs;
@@ -29,6 +29,9 @@ pub struct EvaluateArgs {
     /// Also write the evaluation (setup and accuracy) as JSON here.
     #[arg(long)]
     pub json: Option<PathBuf>,
+    /// How the measurement files are read.
+    #[command(flatten)]
+    pub columns: ColumnArgs,
     /// What is registered again: --frame (default unknown) and --tool (default known:
     /// the model's tool is evaluated); --model must stay registration.
     #[command(flatten)]
@@ -109,6 +112,7 @@ pub fn run(args: &EvaluateArgs) -> Result<(), CliError> {
         data: args.data.clone(),
         validation: None,
         holdout: None,
+        columns: args.columns.options()?,
     };
     let registered = spec.frame == Knowledge::Unknown || spec.tool == Some(Knowledge::Unknown);
     let evaluation = if registered {
@@ -133,7 +137,7 @@ pub fn run(args: &EvaluateArgs) -> Result<(), CliError> {
         }
     } else {
         let robot = inputs.robot.load()?;
-        let data = crate::inputs::load_dataset(&args.data, &robot)?;
+        let data = crate::inputs::load_dataset(&args.data, &robot, &inputs.columns)?.dataset;
         let accuracy = accuracy(&robot, &data);
         Evaluation {
             data: data.name.clone(),

@@ -27,6 +27,7 @@ use crate::error::CliError;
 use crate::inputs::load_dataset;
 use mrrcal_problems::accuracy::accuracy;
 use mrrcal_problems::calibration::{CalibrationProblem, Weights};
+use mrrcal_problems::io::measurements_csv::ReadOptions;
 use mrrcal_problems::measurement::{Dataset, MeasurementKind};
 use mrrcal_problems::robot::Robot;
 use mrrcal_problems::three_point::{to_pose_dataset, RotationFit, ThreePointMethod};
@@ -110,6 +111,8 @@ pub struct Inputs {
     pub validation: Option<String>,
     /// Without a validation file: hold out this share of the data (seeded split).
     pub holdout: Option<Holdout>,
+    /// How the measurement files are read (columns, units, rotation format).
+    pub columns: ReadOptions,
 }
 
 /// A seeded hold-out split of the identification data (`--holdout 25%`).
@@ -123,18 +126,24 @@ pub struct Holdout {
 
 /// Load the inputs and make the problem of `spec` ([`prepare_problem`]).
 pub fn prepare(inputs: &Inputs, spec: &ModelSpec) -> Result<Prepared, CliError> {
-    let nominal = inputs.robot.load()?;
+    let (nominal, robot_notes) = inputs.robot.load_with_notes()?;
     let robot = match &inputs.from {
         None => nominal.clone(),
         Some(from) => reassemble(&nominal, &from.load()?)
             .map_err(|m| CliError::Usage(format!("--from {}: {m}", from.describe())))?,
     };
-    let data = load_dataset(&inputs.data, &robot)?;
-    let validation = inputs
-        .validation
-        .as_deref()
-        .map(|v| load_dataset(v, &robot))
-        .transpose()?;
+    let mut read_notes = robot_notes;
+    let mut assumed = Vec::new();
+    let mut read = |path: &str| -> Result<Dataset, CliError> {
+        let result = load_dataset(path, &robot, &inputs.columns)?;
+        read_notes.extend(result.notes.into_iter().map(|n| format!("{path}: {n}")));
+        if assumed.is_empty() {
+            assumed = result.assumed;
+        }
+        Ok(result.dataset)
+    };
+    let data = read(&inputs.data)?;
+    let validation = inputs.validation.as_deref().map(&mut read).transpose()?;
     let (data, validation) = match (inputs.holdout, validation) {
         (Some(_), Some(_)) => {
             return Err(CliError::Usage(
@@ -158,6 +167,10 @@ pub fn prepare(inputs: &Inputs, spec: &ModelSpec) -> Result<Prepared, CliError> 
         }
     }
     let (problem, mut setup) = prepare_problem(robot, &data, spec)?;
+    setup.notes.splice(0..0, read_notes);
+    for a in assumed {
+        setup.decide("columns", a, "default: see docs/measurements.md");
+    }
     setup.robot = inputs.robot.describe();
     setup.validation = validation.as_ref().map(|v| v.name.clone());
     let validation_in_range = validation.as_ref().and_then(|v| {

@@ -28,11 +28,18 @@ pub enum RobotSource {
 impl RobotSource {
     /// Load the robot.
     pub fn load(&self) -> Result<Robot, CliError> {
+        Ok(self.load_with_notes()?.0)
+    }
+
+    /// Load the robot, with the notes of a URDF import (what was skipped, folded or
+    /// chosen by default).
+    pub fn load_with_notes(&self) -> Result<(Robot, Vec<String>), CliError> {
         match self {
-            RobotSource::Named(name) => load_named(name),
+            RobotSource::Named(name) => Ok((load_named(name)?, Vec::new())),
             RobotSource::Urdf { file, base, tip } => {
                 let text = read_text(file)?;
-                Ok(urdf::import(&text, file, base.as_deref(), tip.as_deref())?.robot)
+                let imported = urdf::import(&text, file, base.as_deref(), tip.as_deref())?;
+                Ok((imported.robot, imported.notes))
             }
         }
     }
