@@ -29,7 +29,9 @@ fn well_posed(problem: &CalibrationProblem) -> CalibrationProblem {
     let jacobian = problem
         .jacobian(&Vector::zeros(problem.num_params()))
         .expect("evaluates");
-    let kept = select_identifiable(&jacobian, DEFAULT_RANK_TOLERANCE);
+    let kept = select_identifiable(&jacobian, DEFAULT_RANK_TOLERANCE, None)
+        .expect("a finite Jacobian")
+        .kept;
     let fixed: Vec<String> = problem
         .parameters()
         .into_iter()

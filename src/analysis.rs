@@ -8,7 +8,15 @@
 //! rows w₂·log(R R_mᵀ). With measured coordinates of noise σ_pos and measured rotations
 //! exp(ξ)·R with ξ ~ N(0, σ_rot² I) (as `simulate` makes them), the rows' noise is
 //! σ_pos·w₁ and σ_rot·w₂. The Cramér–Rao covariance of the parameters is then
-//! Cov = (Jᵀ W J)⁺, W = diag(1/σ_row²) ([`covariance`]), independent of w₁, w₂ > 0.
+//! Cov = (Jᵀ W J)⁺, W = diag(1/σ_row²) ([`covariance_factor`]), independent of w₁, w₂ > 0.
+//!
+//! # Cost
+//! J is factored once ([`Decomposition`]: QR of J, SVD of its n×n factor R); the
+//! identifiability and, when every row has the same noise (position data, or pose data
+//! with σ_rot·w₂ = σ_pos·w₁), the covariance come from that factorisation — otherwise
+//! the weighted J is factored a second time. The covariance is kept as a factor G
+//! (Cov = G Gᵀ, n×r), so each variance cᵀ Cov c = ‖Gᵀc‖² costs O(nr) and no n×n
+//! matrix is formed: O(mn² + n³) in all, for 1200 parameters × 3000 rows a few seconds.
 //!
 //! # Predicted validation error
 //! A calibrated model off by δ = x̂ − x_true, δ ~ N(0, Cov), is off at a validation
@@ -27,7 +35,8 @@
 
 use mrrcal_problems::calibration::{CalibrationProblem, Weights};
 use mrrcal_problems::measurement::{Dataset, MeasurementKind};
-use mrrcal_solvers::identifiability::{analyze, covariance, Identifiability, DEFAULT_RANK_TOLERANCE};
+use mrrcal_solvers::identifiability::{analyze, covariance_factor, Identifiability, DEFAULT_RANK_TOLERANCE};
+use mrrcal_solvers::linalg::Decomposition;
 use mrrcal_solvers::problem::{Jacobian, Matrix, Residuals, Vector};
 use serde::Serialize;
 use std::fmt::Write;
@@ -95,49 +104,48 @@ pub fn row_noise(problem: &CalibrationProblem, noise_position: f64, noise_rotati
         .collect()
 }
 
-/// The Cramér–Rao variance cᵀ Cov c of the linear function cᵀx, if the data identify it.
-fn variance(identifiability: &Identifiability, cov: &Matrix, c: &[f64]) -> Option<f64> {
-    estimable(identifiability, c).then(|| {
-        let c = Vector::from_column_slice(c);
-        c.dot(&(cov * &c)).max(0.0)
-    })
+/// The null-space coordinates N = [vᵣ₊₁ … vₙ] (n×(n − r)) of the column-scaled J.
+fn null_space(identifiability: &Identifiability) -> Matrix {
+    let n = identifiability.num_params;
+    let null =
+        &identifiability.singular_vectors[identifiability.rank.min(identifiability.singular_vectors.len())..];
+    Matrix::from_fn(n, null.len(), |j, i| null[i][j])
 }
 
-/// Whether cᵀx is identifiable: c/D (column-scaled) has no component in the null space
-/// beyond [`ESTIMABLE_TOLERANCE`] of its norm.
-fn estimable(identifiability: &Identifiability, c: &[f64]) -> bool {
-    let scaled: Vec<f64> = c
-        .iter()
-        .zip(&identifiability.column_scales)
-        .map(|(c, d)| c / d)
-        .collect();
-    let norm = scaled.iter().map(|v| v * v).sum::<f64>().sqrt();
-    if norm == 0.0 {
-        return true;
+/// Whether each row cᵀ of `rows` is identifiable: c/D (column-scaled) has no component
+/// in the null space beyond [`ESTIMABLE_TOLERANCE`] of its norm (one product with N).
+fn estimable_rows(identifiability: &Identifiability, rows: &Matrix) -> Vec<bool> {
+    let mut scaled = rows.clone();
+    for (mut column, d) in scaled.column_iter_mut().zip(&identifiability.column_scales) {
+        column /= *d;
     }
-    let null: f64 = identifiability.singular_vectors[identifiability.rank..]
-        .iter()
-        .map(|v| v.iter().zip(&scaled).map(|(a, b)| a * b).sum::<f64>().powi(2))
-        .sum();
-    null.sqrt() <= ESTIMABLE_TOLERANCE * norm
+    let in_null = &scaled * null_space(identifiability);
+    (0..rows.nrows())
+        .map(|k| in_null.row(k).norm() <= ESTIMABLE_TOLERANCE * scaled.row(k).norm())
+        .collect()
 }
 
-/// Mean of the variances of groups of rows of `jacobian` (each group a point or a
-/// rotation: the trace of Jₖ Cov Jₖᵀ), or `None` if a row is not identifiable.
+/// Mean over groups of rows of `jacobian` (each group a point or a rotation) of the
+/// trace of Jₖ Cov Jₖᵀ = ‖Jₖ G‖²_F, or `None` if a row is not identifiable.
 fn mean_group_variance(
     identifiability: &Identifiability,
-    cov: &Matrix,
+    g: &Matrix,
     jacobian: &Matrix,
     groups: &[Vec<usize>],
 ) -> Option<f64> {
-    let mut total = 0.0;
-    for group in groups {
-        for &row in group {
-            let c: Vec<f64> = jacobian.row(row).iter().copied().collect();
-            total += variance(identifiability, cov, &c)?;
-        }
+    let rows: Vec<usize> = groups.iter().flatten().copied().collect();
+    let selected = jacobian.select_rows(&rows);
+    if estimable_rows(identifiability, &selected).contains(&false) {
+        return None;
     }
+    let total = (&selected * g).norm_squared();
     Some(total / groups.len().max(1) as f64)
+}
+
+/// The one noise σ of every row, if they all have the same.
+fn uniform(row_sigma: &[f64]) -> Option<f64> {
+    let first = *row_sigma.first()?;
+    row_sigma.iter().all(|s| *s == first).then_some(first)
 }
 
 /// The identifiability of `problem` at x = 0, the Cramér–Rao bound for measurement
@@ -158,19 +166,26 @@ pub fn identifiability_of(
         notes.push(format!("the Jacobian could not be evaluated: {e}"));
         Matrix::from_element(problem.num_residuals(), n, f64::NAN)
     });
-    let identifiability = analyze(&jacobian, &names, DEFAULT_RANK_TOLERANCE);
-    let cov = covariance(
-        &jacobian,
-        &row_noise(problem, noise_pos, noise_rot),
-        DEFAULT_RANK_TOLERANCE,
-    );
-    let direction_std = identifiability.singular_direction_std(&cov);
+    let decomposition = Decomposition::of(&jacobian, DEFAULT_RANK_TOLERANCE);
+    let identifiability = match &decomposition {
+        Some(d) => Identifiability::of(d, &names),
+        None => analyze(&jacobian, &names, DEFAULT_RANK_TOLERANCE),
+    };
+    let row_sigma = row_noise(problem, noise_pos, noise_rot);
+    // Cov = G Gᵀ. One σ for every row: σ²(JᵀJ)⁺ from the same factorisation (the rank
+    // decided on the column-scaled J is that of the column-scaled J/σ).
+    let g = match (&decomposition, uniform(&row_sigma)) {
+        (Some(_), Some(0.0)) => Some(Matrix::zeros(n, 0)),
+        (Some(d), Some(sigma)) if sigma > 0.0 && sigma.is_finite() => Some(d.covariance_factor() * sigma),
+        _ => covariance_factor(&jacobian, &row_sigma, DEFAULT_RANK_TOLERANCE),
+    }
+    .unwrap_or_else(|| Matrix::from_element(n, 1, f64::NAN));
+    let direction_std = identifiability.singular_direction_std(&g);
+    // Var xⱼ = ‖row j of G‖², where eⱼ is identifiable.
+    // eⱼ/Dⱼ has the null-space share ‖row j of N‖.
+    let null = null_space(&identifiability);
     let parameter_std = (0..n)
-        .map(|j| {
-            let mut e = vec![0.0; n];
-            e[j] = 1.0;
-            variance(&identifiability, &cov, &e).map(f64::sqrt)
-        })
+        .map(|j| (null.row(j).norm() <= ESTIMABLE_TOLERANCE).then(|| g.row(j).norm()))
         .collect();
     let mut report = IdentifiabilityReport {
         dataset: problem.dataset().name.clone(),
@@ -189,16 +204,16 @@ pub fn identifiability_of(
         notes,
     };
     if let Some(v) = validation {
-        predict_validation(problem, v, &cov, &mut report);
+        predict_validation(problem, v, &g, &mut report);
     }
     report
 }
 
-/// Fill in the predicted validation accuracy of `report`.
+/// Fill in the predicted validation accuracy of `report`, for Cov = G Gᵀ.
 fn predict_validation(
     problem: &CalibrationProblem,
     v: &Dataset,
-    cov: &Matrix,
+    g: &Matrix,
     report: &mut IdentifiabilityReport,
 ) {
     // Unweighted rows: the errors in metres and radians.
@@ -243,7 +258,7 @@ fn predict_validation(
         3.0
     };
     let id = &report.identifiability;
-    match mean_group_variance(id, cov, &jacobian, &groups(&point_rows)) {
+    match mean_group_variance(id, g, &jacobian, &groups(&point_rows)) {
         Some(mean) => {
             report.predicted_validation_rms_position = Some(mean.sqrt());
             report.predicted_observed_rms_position =
@@ -256,7 +271,7 @@ fn predict_validation(
         )),
     }
     if v.kind == MeasurementKind::Pose {
-        match mean_group_variance(id, cov, &jacobian, &groups(&[(3..6).collect()])) {
+        match mean_group_variance(id, g, &jacobian, &groups(&[(3..6).collect()])) {
             Some(mean) => {
                 report.predicted_validation_rms_orientation = Some(mean.sqrt());
                 report.predicted_observed_rms_orientation =

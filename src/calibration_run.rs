@@ -135,7 +135,9 @@ pub fn unidentifiable_parameters(problem: &CalibrationProblem) -> Result<Vec<Str
     let jacobian = problem
         .jacobian(&x0)
         .map_err(|e| format!("identifiability analysis: {e}"))?;
-    let kept = select_identifiable(&jacobian, DEFAULT_RANK_TOLERANCE);
+    let kept = select_identifiable(&jacobian, DEFAULT_RANK_TOLERANCE, None)
+        .map(|s| s.kept)
+        .unwrap_or_default();
     if kept.is_empty() {
         return Err(format!(
             "{}: the data cannot see any of the free parameters",

@@ -45,7 +45,7 @@
 //!   (c in the row space of J) have a meaningful variance cᵀ Cov c; it is the same for
 //!   every generalised inverse.
 
-use crate::linalg::{pivoted_qr, right_singular_vectors, svd};
+use crate::linalg::Decomposition;
 use crate::problem::Matrix;
 use serde::Serialize;
 use std::fmt;
@@ -189,133 +189,28 @@ impl Identifiability {
     }
 
     /// The Cramér–Rao standard deviation of each identifiable singular direction
-    /// vᵢᵀ(D x), i < r, under `covariance` (from [`covariance`]): √(cᵀ Cov c) with c
-    /// from [`Self::singular_direction_coefficients`]. With one noise σ on every row
-    /// (and J the Jacobian analysed) it is σ/σᵢ.
-    pub fn singular_direction_std(&self, covariance: &Matrix) -> Vec<f64> {
-        (0..self.rank)
-            .map(|i| {
-                let c = nalgebra::DVector::from_vec(self.singular_direction_coefficients(i));
-                (c.dot(&(covariance * &c))).max(0.0).sqrt()
-            })
+    /// vᵢᵀ(D x), i < r, under the covariance G Gᵀ (G from [`covariance_factor`]):
+    /// ‖Gᵀc‖ with c from [`Self::singular_direction_coefficients`], all r at once in
+    /// O(n·r·k). With one noise σ on every row (and J the Jacobian analysed) it is σ/σᵢ.
+    pub fn singular_direction_std(&self, covariance_factor: &Matrix) -> Vec<f64> {
+        let n = self.num_params;
+        let c = Matrix::from_fn(n, self.rank, |j, i| {
+            self.singular_vectors[i][j] * self.column_scales[j]
+        });
+        (covariance_factor.transpose() * c)
+            .column_iter()
+            .map(|x| x.norm())
             .collect()
     }
 }
 
-/// Columns whose norm is at most this times the largest column norm are taken as
-/// exactly zero. Such a column is the round-off of a parameter without effect (e.g. a
-/// rotation about an axis through the only point measured: cross products of nearly
-/// parallel vectors, ~1e-16 of the others); scaled to unit norm it would turn
-/// round-off into a spurious identifiable direction. A real effect would need units
-/// twelve orders of magnitude apart to be mistaken for one.
-pub const NEGLIGIBLE_COLUMN: f64 = 1e-12;
+pub use crate::linalg::{column_scales, NEGLIGIBLE_COLUMN};
 
-/// Column scales D = ‖Jⱼ‖; 1 for a zero or negligible column ([`NEGLIGIBLE_COLUMN`]).
-pub fn column_scales(jacobian: &Matrix) -> Vec<f64> {
-    let norms: Vec<f64> = jacobian.column_iter().map(|c| c.norm()).collect();
-    let largest = norms.iter().copied().fold(0.0, f64::max);
-    norms
-        .into_iter()
-        .map(|d| {
-            if d > NEGLIGIBLE_COLUMN * largest && d > 0.0 {
-                d
-            } else {
-                1.0
-            }
-        })
-        .collect()
-}
-
-/// The column-scaled J (zero rows appended up to n rows, so that its SVD has a
-/// complete V), negligible columns set to zero, and the scales D.
-fn scaled(jacobian: &Matrix) -> (Matrix, Vec<f64>) {
-    let (m, n) = jacobian.shape();
-    let norms: Vec<f64> = jacobian.column_iter().map(|c| c.norm()).collect();
-    let largest = norms.iter().copied().fold(0.0, f64::max);
-    let scales = column_scales(jacobian);
-    let mut out = Matrix::zeros(m.max(n), n);
-    for j in 0..n {
-        if norms[j] > NEGLIGIBLE_COLUMN * largest && norms[j] > 0.0 {
-            out.view_mut((0, j), (m, 1))
-                .copy_from(&(jacobian.column(j) / scales[j]));
-        }
-    }
-    (out, scales)
-}
-
-/// The SVD of the column-scaled J ([`scaled`]): n singular values, V n×n.
-struct Decomposition {
-    scales: Vec<f64>,
-    singular_values: Vec<f64>,
-    v: Matrix,
-    rank: usize,
-}
-
-fn decompose(jacobian: &Matrix, rank_tolerance: f64) -> Option<Decomposition> {
-    if jacobian.iter().any(|v| !v.is_finite()) {
-        return None;
-    }
-    let (scaled, scales) = scaled(jacobian);
-    let (mut sigma, v) = right_singular_vectors(scaled)?;
-    // A J of m < n rows has at most m non-zero singular values; the computed rest
-    // (of the zero rows `scaled` appends) are round-off.
-    for s in sigma.iter_mut().skip(jacobian.nrows()) {
-        *s = 0.0;
-    }
-    let cutoff = rank_tolerance * sigma.first().copied().unwrap_or(0.0);
-    let rank = sigma.iter().take_while(|&&s| s > 0.0 && s > cutoff).count();
-    Some(Decomposition {
-        scales,
-        singular_values: sigma,
-        v,
-        rank,
-    })
-}
-
-/// A basis B = D⁻¹[v₁ … vᵣ] (n×r, unscaled parameters) of the directions J can see,
-/// the rank r decided on the column-scaled J as in [`analyze`]. Steps x = x₀ + B z
-/// span the complement of the null space of J that is orthogonal to it in the scaled
-/// coordinates y = D x, so a step B z is the one of least scaled norm among those with
-/// its first-order effect J B z; and J B = [σ₁u₁ … σᵣuᵣ] has orthogonal columns.
-/// `None` if J is not finite or its SVD does not converge.
+/// A basis B = D⁻¹[v₁ … vᵣ] (n×r, unscaled parameters) of the directions J can see
+/// ([`Decomposition::identifiable_basis`]), the rank r decided on the column-scaled J
+/// as in [`analyze`]. `None` if J is not finite or its SVD does not converge.
 pub fn identifiable_basis(jacobian: &Matrix, rank_tolerance: f64) -> Option<Matrix> {
-    let d = decompose(jacobian, rank_tolerance)?;
-    let mut basis = d.v.columns(0, d.rank).into_owned();
-    for (j, s) in d.scales.iter().enumerate() {
-        basis.row_mut(j).unscale_mut(*s);
-    }
-    Some(basis)
-}
-
-/// Orthonormal basis of the columns of a tall `x` of full column rank (n×k, k ≤ n).
-fn orthonormal(x: Matrix) -> Option<Matrix> {
-    if x.ncols() == 0 {
-        return Some(x);
-    }
-    svd(x).map(|s| s.u)
-}
-
-/// Orthonormal bases, in unscaled parameters, of the row space of J (n×r) and of its
-/// null space (n×(n − r)), with the rank decided on the column-scaled J. The row space
-/// is D·span(v₁…vᵣ) and the null space D⁻¹·span(vᵣ₊₁…vₙ): they are orthogonal.
-struct Subspaces {
-    row: Matrix,
-    null: Matrix,
-}
-
-fn subspaces(jacobian: &Matrix, rank_tolerance: f64) -> Option<Subspaces> {
-    let d = decompose(jacobian, rank_tolerance)?;
-    let n = jacobian.ncols();
-    let mut row = d.v.columns(0, d.rank).into_owned();
-    let mut null = d.v.columns(d.rank, n - d.rank).into_owned();
-    for (j, s) in d.scales.iter().enumerate() {
-        row.row_mut(j).scale_mut(*s);
-        null.row_mut(j).unscale_mut(*s);
-    }
-    Some(Subspaces {
-        row: orthonormal(row)?,
-        null: orthonormal(null)?,
-    })
+    Decomposition::of(jacobian, rank_tolerance).map(|d| d.identifiable_basis())
 }
 
 /// The rows (k×n) brought to reduced row echelon form with partial pivoting, pivots
@@ -354,7 +249,9 @@ fn reduced_row_echelon(mut b: Matrix) -> Matrix {
 /// Analyse the identifiability of the parameters from the Jacobian J (m×n) with
 /// relative rank tolerance `rank_tolerance` ([`DEFAULT_RANK_TOLERANCE`] unless there
 /// is a reason): rank, singular values, condition number, observability indices and
-/// the unidentifiable directions, as defined in the module doc.
+/// the unidentifiable directions, as defined in the module doc. A caller that needs
+/// more from the same J (covariance, a selection) factors it once with
+/// [`Decomposition::of`] and calls [`Identifiability::of`].
 ///
 /// A J with non-finite entries gives rank 0 and NaN singular values and indices.
 ///
@@ -380,8 +277,9 @@ pub fn analyze(jacobian: &Matrix, names: &[String], rank_tolerance: f64) -> Iden
         "analyze: {} names for {n} parameters",
         names.len()
     );
-    let Some(d) = decompose(jacobian, rank_tolerance) else {
-        return Identifiability {
+    match Decomposition::of(jacobian, rank_tolerance) {
+        Some(d) => Identifiability::of(&d, names),
+        None => Identifiability {
             num_params: n,
             num_rows: m,
             rank: 0,
@@ -398,74 +296,93 @@ pub fn analyze(jacobian: &Matrix, names: &[String], rank_tolerance: f64) -> Iden
             column_scales: column_scales(jacobian),
             names: names.to_vec(),
             singular_vectors: Vec::new(),
-        };
-    };
-    let r = d.rank;
-    let sigma = &d.singular_values;
-    let (observability, condition_number) = if r == 0 {
-        (
-            Observability {
-                o1: 0.0,
-                o2: 0.0,
-                o3: 0.0,
-                o4: 0.0,
-            },
-            f64::INFINITY,
-        )
-    } else {
-        let (largest, smallest) = (sigma[0], sigma[r - 1]);
-        let geometric_mean = (sigma[..r].iter().map(|s| s.ln()).sum::<f64>() / r as f64).exp();
-        (
-            Observability {
-                o1: geometric_mean / (m as f64).sqrt(),
-                o2: smallest / largest,
-                o3: smallest,
-                o4: smallest * smallest / largest,
-            },
-            largest / smallest,
-        )
-    };
-    let null_rows = d.v.columns(r, n - r).transpose();
-    let echelon = reduced_row_echelon(null_rows);
-    let unidentifiable = echelon
-        .row_iter()
-        .map(|y| {
-            let x: Vec<f64> = y.iter().zip(&d.scales).map(|(y, s)| y / s).collect();
-            let largest = x.iter().fold(0.0f64, |a, v| a.max(v.abs()));
-            Combination {
-                terms: names
-                    .iter()
-                    .zip(&x)
-                    .map(|(name, v)| (name.clone(), v / largest))
-                    .filter(|(_, c)| c.abs() >= COEFFICIENT_CUTOFF)
-                    .collect(),
-            }
-        })
-        .collect();
-    Identifiability {
-        num_params: n,
-        num_rows: m,
-        rank: r,
-        rank_tolerance,
-        singular_values: sigma.clone(),
-        condition_number,
-        observability,
-        unidentifiable,
-        column_scales: d.scales,
-        names: names.to_vec(),
-        singular_vectors: d.v.column_iter().map(|c| c.iter().copied().collect()).collect(),
+        },
     }
 }
 
-/// The orthogonal projector P = V_r V_rᵀ (n×n, unscaled parameters) onto the row space
-/// of J, the complement of its null space, with the rank decided on the column-scaled
-/// J: for an estimate x, ‖P(x − x_true)‖ is the part of the parameter error the data
-/// can see (the rest, in the null space, changes no residual to first order).
-/// All NaN if J is not finite.
+impl Identifiability {
+    /// The analysis of [`analyze`] from a decomposition of J.
+    ///
+    /// # Panics
+    /// If `names.len()` is not the number of columns of J (a programming error).
+    pub fn of(d: &Decomposition, names: &[String]) -> Identifiability {
+        let (m, n, r) = (d.num_rows(), d.num_params(), d.rank());
+        assert_eq!(
+            names.len(),
+            n,
+            "Identifiability::of: {} names for {n} parameters",
+            names.len()
+        );
+        let sigma = d.singular_values();
+        let (observability, condition_number) = if r == 0 {
+            (
+                Observability {
+                    o1: 0.0,
+                    o2: 0.0,
+                    o3: 0.0,
+                    o4: 0.0,
+                },
+                f64::INFINITY,
+            )
+        } else {
+            let (largest, smallest) = (sigma[0], sigma[r - 1]);
+            let geometric_mean = (sigma[..r].iter().map(|s| s.ln()).sum::<f64>() / r as f64).exp();
+            (
+                Observability {
+                    o1: geometric_mean / (m as f64).sqrt(),
+                    o2: smallest / largest,
+                    o3: smallest,
+                    o4: smallest * smallest / largest,
+                },
+                largest / smallest,
+            )
+        };
+        let v = d.right_singular_vectors();
+        let scales = d.column_scales();
+        let echelon = reduced_row_echelon(v.columns(r, n - r).transpose());
+        let unidentifiable = echelon
+            .row_iter()
+            .map(|y| {
+                let x: Vec<f64> = y.iter().zip(scales).map(|(y, s)| y / s).collect();
+                let largest = x.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+                Combination {
+                    terms: names
+                        .iter()
+                        .zip(&x)
+                        .map(|(name, v)| (name.clone(), v / largest))
+                        .filter(|(_, c)| c.abs() >= COEFFICIENT_CUTOFF)
+                        .collect(),
+                }
+            })
+            .collect();
+        Identifiability {
+            num_params: n,
+            num_rows: m,
+            rank: r,
+            rank_tolerance: d.tolerance(),
+            singular_values: sigma.to_vec(),
+            condition_number,
+            observability,
+            unidentifiable,
+            column_scales: scales.to_vec(),
+            names: names.to_vec(),
+            singular_vectors: v.column_iter().map(|c| c.iter().copied().collect()).collect(),
+        }
+    }
+}
+
+/// The orthogonal projector P = Q Qᵀ (n×n, unscaled parameters) onto the row space
+/// of J ([`Decomposition::row_space_basis`]), the complement of its null space, with
+/// the rank decided on the column-scaled J: for an estimate x, ‖P(x − x_true)‖ is the
+/// part of the parameter error the data can see (the rest, in the null space, changes
+/// no residual to first order). All NaN if J is not finite.
 pub fn row_space_projector(jacobian: &Matrix, rank_tolerance: f64) -> Matrix {
     let n = jacobian.ncols();
-    match subspaces(jacobian, rank_tolerance) {
-        Some(s) => &s.row * s.row.transpose(),
+    match Decomposition::of(jacobian, rank_tolerance) {
+        Some(d) => {
+            let q = d.row_space_basis();
+            &q * q.transpose()
+        }
         None => Matrix::from_element(n, n, f64::NAN),
     }
 }
@@ -473,17 +390,32 @@ pub fn row_space_projector(jacobian: &Matrix, rank_tolerance: f64) -> Matrix {
 /// The Cramér–Rao covariance Cov = (Jᵀ diag(σₖ⁻²) J)⁺ of the parameters for residual
 /// rows with independent Gaussian noise of standard deviations `row_sigma` (one per
 /// row), the Moore–Penrose pseudo-inverse with the rank decided on the column-scaled
-/// weighted Jacobian (Cov = Q (QᵀJᵀWJQ)⁻¹ Qᵀ, Q an orthonormal basis of the row space).
-///
-/// A row with σₖ = 0 is exact: with a zero J row it carries nothing (a residual
-/// weighted by 0) and is skipped; otherwise Cov is the limit σₖ → 0, the covariance
-/// of the estimate constrained to satisfy the exact rows, N (Nᵀ JₛᵀWₛJₛ N)⁺ Nᵀ with N
-/// an orthonormal basis of the exact rows' null space (all rows exact: Cov = 0).
-/// Negative or non-finite σ, or a non-finite J, give an all-NaN matrix.
+/// weighted Jacobian: G Gᵀ with G from [`covariance_factor`].
 ///
 /// # Panics
 /// If `row_sigma.len()` is not the number of rows of J (a programming error).
 pub fn covariance(jacobian: &Matrix, row_sigma: &[f64], rank_tolerance: f64) -> Matrix {
+    let n = jacobian.ncols();
+    match covariance_factor(jacobian, row_sigma, rank_tolerance) {
+        Some(g) => &g * g.transpose(),
+        None => Matrix::from_element(n, n, f64::NAN),
+    }
+}
+
+/// G (n×k) with G Gᵀ the Cramér–Rao covariance [`covariance`]: with W = diag(σₖ⁻²),
+/// G is [`Decomposition::covariance_factor`] of W^½ J, whose G Gᵀ is
+/// Q (QᵀJᵀWJQ)⁻¹ Qᵀ, Q an orthonormal basis of the row space. A variance cᵀ Cov c is
+/// ‖Gᵀc‖², O(nk) without forming Cov.
+///
+/// A row with σₖ = 0 is exact: with a zero J row it carries nothing (a residual
+/// weighted by 0) and is skipped; otherwise Cov is the limit σₖ → 0, the covariance
+/// of the estimate constrained to satisfy the exact rows, N (Nᵀ JₛᵀWₛJₛ N)⁺ Nᵀ with N
+/// an orthonormal basis of the exact rows' null space (all rows exact: Cov = 0, G n×0).
+/// Negative or non-finite σ, or a non-finite J, give `None`.
+///
+/// # Panics
+/// If `row_sigma.len()` is not the number of rows of J (a programming error).
+pub fn covariance_factor(jacobian: &Matrix, row_sigma: &[f64], rank_tolerance: f64) -> Option<Matrix> {
     let (m, n) = jacobian.shape();
     assert_eq!(
         row_sigma.len(),
@@ -491,60 +423,209 @@ pub fn covariance(jacobian: &Matrix, row_sigma: &[f64], rank_tolerance: f64) -> 
         "covariance: {} noise values for {m} rows",
         row_sigma.len()
     );
-    let nan = Matrix::from_element(n, n, f64::NAN);
     if row_sigma.iter().any(|s| !s.is_finite() || *s < 0.0) {
-        return nan;
+        return None;
     }
     let zero_row = |k: usize| jacobian.row(k).iter().all(|v| *v == 0.0);
     let exact: Vec<usize> = (0..m).filter(|&k| row_sigma[k] == 0.0 && !zero_row(k)).collect();
     let noisy: Vec<usize> = (0..m).filter(|&k| row_sigma[k] > 0.0).collect();
-    let constraint = if exact.is_empty() {
-        Matrix::identity(n, n)
-    } else {
-        match subspaces(&jacobian.select_rows(&exact), rank_tolerance) {
-            Some(s) => s.null,
-            None => return nan,
+    let weighted_rows = |rows: Matrix| {
+        let mut w = rows;
+        for (i, &k) in noisy.iter().enumerate() {
+            w.row_mut(i).unscale_mut(row_sigma[k]);
         }
+        w
     };
+    if exact.is_empty() {
+        if noisy.is_empty() {
+            return Some(Matrix::zeros(n, 0));
+        }
+        let weighted = weighted_rows(jacobian.select_rows(&noisy));
+        return Decomposition::of(&weighted, rank_tolerance).map(|d| d.covariance_factor());
+    }
+    let constraint = Decomposition::of(&jacobian.select_rows(&exact), rank_tolerance)?.null_space_basis();
     if constraint.ncols() == 0 || noisy.is_empty() {
-        return Matrix::zeros(n, n);
+        return Some(Matrix::zeros(n, 0));
     }
-    let mut weighted = jacobian.select_rows(&noisy) * &constraint;
-    for (i, &k) in noisy.iter().enumerate() {
-        weighted.row_mut(i).unscale_mut(row_sigma[k]);
-    }
-    let Some(row_space) = subspaces(&weighted, rank_tolerance).map(|s| s.row) else {
-        return nan;
-    };
-    if row_space.ncols() == 0 {
-        return Matrix::zeros(n, n);
-    }
-    let Some(reduced) = svd(&weighted * &row_space) else {
-        return nan;
-    };
-    // (BᵀB)⁺ = Q V Σ⁻² Vᵀ Qᵀ = G Gᵀ with B Q = U Σ Vᵀ, G = Q V Σ⁻¹.
-    let mut g = &constraint * &row_space * &reduced.v;
-    for (i, s) in reduced.singular_values.iter().enumerate() {
-        g.column_mut(i).unscale_mut(*s);
-    }
-    &g * g.transpose()
+    let weighted = weighted_rows(jacobian.select_rows(&noisy) * &constraint);
+    Decomposition::of(&weighted, rank_tolerance).map(|d| constraint * d.covariance_factor())
 }
 
-/// Columns kept by QR with column pivoting ([`crate::linalg::pivoted_qr`]) on the
-/// column-scaled J: the first r pivots, r the numerical rank, in ascending order. They
-/// are a well-conditioned set of parameters of full rank that the data identify; the
-/// others can be fixed (at their nominal values) without losing any fit, since each is
-/// a combination of the kept ones as far as the data can tell (Golub, Klema & Stewart
-/// 1976; Hollerbach & Wampler 1996). Ties go to the earlier parameter. Empty if J is
-/// not finite.
-pub fn select_identifiable(jacobian: &Matrix, rank_tolerance: f64) -> Vec<usize> {
-    let Some(d) = decompose(jacobian, rank_tolerance) else {
-        return Vec::new();
-    };
-    let mut kept = pivoted_qr(scaled(jacobian).0).permutation;
-    kept.truncate(d.rank);
+/// Why a parameter was left out of a [`Selection`].
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub enum DropReason {
+    /// Its column of J is zero or negligible ([`NEGLIGIBLE_COLUMN`]): changing it
+    /// changes no measured quantity.
+    Invisible,
+    /// Its column is (as far as the data tell) the combination Σ cᵢ·Jᵢ of the kept
+    /// columns i given here — (kept column, cᵢ) in unscaled parameters, the terms of
+    /// largest effect |cᵢ|·‖Jᵢ‖ first, at most [`REDUNDANCY_TERMS`] of them and none
+    /// below [`REDUNDANCY_CUTOFF`] of the largest: a change δ of this parameter has the
+    /// effect of the changes cᵢδ of those.
+    RedundantWith(Vec<(usize, f64)>),
+}
+
+/// Most terms listed in a [`DropReason::RedundantWith`].
+pub const REDUNDANCY_TERMS: usize = 4;
+
+/// Terms of a [`DropReason::RedundantWith`] whose effect is below this fraction of the
+/// largest term's are not listed.
+pub const REDUNDANCY_CUTOFF: f64 = 1e-3;
+
+/// A parameter left out of a [`Selection`].
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Dropped {
+    /// Its column of J.
+    pub column: usize,
+    /// Why.
+    pub reason: DropReason,
+    /// The part of its unit-scaled column that the kept columns do not explain, ‖·‖
+    /// of the least-squares residual (0 for an exact redundancy; at most about the rank
+    /// tolerance times σ₁ unless the kept set reached the rank first).
+    pub unexplained: f64,
+}
+
+/// The parameters to keep free, and why each other one is fixed ([`select_identifiable`]).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Selection {
+    /// Kept columns, ascending: a set of full rank.
+    pub kept: Vec<usize>,
+    /// The others, ascending by column.
+    pub dropped: Vec<Dropped>,
+}
+
+/// The columns to keep free: a well-conditioned set of r = rank(J) columns of full rank
+/// that the data identify, chosen by Householder QR with column pivoting (Businger &
+/// Golub 1965; Golub, Klema & Stewart 1976) on the column-scaled J, in preference
+/// order: `priority[j]` (lower kept first; `None`: all equal) ranks the columns, and
+/// the pivots are taken class by class — within a class the column of largest norm
+/// orthogonal to those kept so far, while that norm exceeds τ·σ₁ (the rank decision
+/// of [`analyze`]) — until r are kept. So a redundant parameter of a preferred class
+/// is kept and the one it duplicates in a later class dropped (Hollerbach & Wampler
+/// 1996 fix such parameters at nominal). Ties (norms within a relative 1e-10, e.g.
+/// unit columns) go to the lower column index. Each dropped column says whether it is
+/// invisible or redundant with which kept ones ([`DropReason`]).
+///
+/// The QR runs on the factor R of [`Decomposition`] (k×n, k = min(m, n)), which has
+/// the column geometry of Js, so the work is O(k n r) whatever m.
+///
+/// `None` if J is not finite.
+///
+/// # Panics
+/// If `priority` does not have one entry per column (a programming error).
+pub fn select_identifiable(
+    jacobian: &Matrix,
+    rank_tolerance: f64,
+    priority: Option<&[usize]>,
+) -> Option<Selection> {
+    Decomposition::of(jacobian, rank_tolerance).map(|d| select(&d, priority))
+}
+
+/// [`select_identifiable`] on a decomposition.
+///
+/// # Panics
+/// If `priority` does not have one entry per column (a programming error).
+pub fn select(d: &Decomposition, priority: Option<&[usize]>) -> Selection {
+    let n = d.num_params();
+    let equal = vec![0; n];
+    let priority = priority.unwrap_or(&equal);
+    assert_eq!(
+        priority.len(),
+        n,
+        "select: {} priorities for {n} columns",
+        priority.len()
+    );
+    let mut w = d.r_factor().clone();
+    let k = w.nrows();
+    let target = d.rank().min(k);
+    let threshold = d.tolerance() * d.singular_values().first().copied().unwrap_or(0.0);
+    // order[t]: the column of J at position t of W; the first `kept` are the pivots.
+    let mut order: Vec<usize> = (0..n).collect();
+    let mut kept = 0;
+    let mut classes: Vec<usize> = priority.to_vec();
+    classes.sort_unstable();
+    classes.dedup();
+    'classes: for class in classes {
+        while kept < target {
+            let norms: Vec<(usize, f64)> = (kept..n)
+                .filter(|&t| priority[order[t]] == class)
+                .map(|t| (t, w.column(t).rows(kept, k - kept).norm()))
+                .collect();
+            let largest = norms.iter().map(|x| x.1).fold(0.0, f64::max);
+            if largest <= threshold {
+                continue 'classes;
+            }
+            let pick = norms
+                .iter()
+                .filter(|x| x.1 >= largest * (1.0 - 1e-10))
+                .min_by_key(|x| order[x.0])
+                .map(|x| x.0)
+                .expect("the largest is a candidate");
+            w.swap_columns(kept, pick);
+            order.swap(kept, pick);
+            reflect(&mut w, kept);
+            kept += 1;
+        }
+        break;
+    }
+    // Kept columns in pivot order: T (kept×kept, upper triangular); a dropped column's
+    // first `kept` entries b give its least-squares combination T⁻¹b of them.
+    let t = w.view((0, 0), (kept, kept)).into_owned();
+    let mut combinations = w.view((0, kept), (kept, n - kept)).into_owned();
+    t.solve_upper_triangular_mut(&mut combinations);
+    let scales = d.column_scales();
+    let mut dropped: Vec<Dropped> = (kept..n)
+        .map(|t_pos| {
+            let column = order[t_pos];
+            let unexplained = w.column(t_pos).rows(kept, k - kept).norm();
+            let reason = if d.is_negligible(column) {
+                DropReason::Invisible
+            } else {
+                let c = combinations.column(t_pos - kept);
+                let mut terms: Vec<(usize, f64)> = (0..kept).map(|i| (i, c[i])).collect();
+                terms.sort_by(|a, b| b.1.abs().total_cmp(&a.1.abs()));
+                let largest = terms.first().map_or(0.0, |x| x.1.abs());
+                DropReason::RedundantWith(
+                    terms
+                        .into_iter()
+                        .take(REDUNDANCY_TERMS)
+                        .filter(|x| x.1.abs() > REDUNDANCY_CUTOFF * largest && x.1 != 0.0)
+                        // Js_j = Σ cᵢ Js_i, Js = J D⁻¹: J_j = Σ cᵢ (d_j / d_i) J_i.
+                        .map(|(i, ci)| (order[i], ci * scales[column] / scales[order[i]]))
+                        .collect(),
+                )
+            };
+            Dropped {
+                column,
+                reason,
+                unexplained,
+            }
+        })
+        .collect();
+    dropped.sort_by_key(|x| x.column);
+    let mut kept: Vec<usize> = order[..kept].to_vec();
     kept.sort_unstable();
-    kept
+    Selection { kept, dropped }
+}
+
+/// The Householder reflection H = I − 2wwᵀ/(wᵀw) (Golub & Van Loan Alg. 5.1.1) taking
+/// w[k.., k] to ∓‖·‖e₁, applied to columns k.. of w.
+fn reflect(w: &mut Matrix, k: usize) {
+    let (m, n) = w.shape();
+    let mut v = w.column(k).rows(k, m - k).into_owned();
+    let norm = v.norm();
+    if norm == 0.0 {
+        return;
+    }
+    let alpha = if v[0] >= 0.0 { -norm } else { norm };
+    v[0] -= alpha;
+    let vv = v.norm_squared();
+    for j in k..n {
+        let mut column = w.column_mut(j);
+        let mut below = column.rows_mut(k, m - k);
+        let f = 2.0 * v.dot(&below) / vv;
+        below.axpy(-f, &v, 1.0);
+    }
 }
 
 #[cfg(test)]
@@ -615,8 +696,8 @@ mod tests {
         assert_eq!(c.terms[0].0, "x2");
         assert!((c.terms[1].1 / c.terms[0].1 + 0.5e6).abs() < 1e-3, "{c}");
         assert_eq!(
-            select_identifiable(&j, 1e-8).len(),
-            select_identifiable(&scaled, 1e-8).len()
+            select_identifiable(&j, 1e-8, None).map(|s| s.kept),
+            select_identifiable(&scaled, 1e-8, None).map(|s| s.kept)
         );
     }
 
@@ -657,8 +738,8 @@ mod tests {
         assert!((&cov - &reference).amax() < 1e-10 * reference.amax());
         // One σ for all rows: the std of singular direction i is σ/σᵢ.
         let id = analyze(&j, &names(5), DEFAULT_RANK_TOLERANCE);
-        let cov = covariance(&j, &vec![sigma; 30], DEFAULT_RANK_TOLERANCE);
-        for (std, s) in id.singular_direction_std(&cov).iter().zip(&id.singular_values) {
+        let g = covariance_factor(&j, &vec![sigma; 30], DEFAULT_RANK_TOLERANCE).expect("finite");
+        for (std, s) in id.singular_direction_std(&g).iter().zip(&id.singular_values) {
             assert!((std / (sigma / s) - 1.0).abs() < 1e-10);
         }
     }
@@ -734,7 +815,9 @@ mod tests {
     #[test]
     fn selected_columns_have_full_rank() {
         let j = dependent();
-        let kept = select_identifiable(&j, DEFAULT_RANK_TOLERANCE);
+        let kept = select_identifiable(&j, DEFAULT_RANK_TOLERANCE, None)
+            .expect("finite")
+            .kept;
         assert_eq!(kept.len(), 4);
         assert!(kept.windows(2).all(|w| w[0] < w[1]));
         let sub = j.select_columns(&kept);
@@ -742,6 +825,87 @@ mod tests {
         // c₅ = 2c₂ cannot both be kept, nor all of c₀, c₁, c₄.
         assert!(!(kept.contains(&2) && kept.contains(&5)));
         assert!(![0, 1, 4].iter().all(|c| kept.contains(c)));
+    }
+
+    /// Columns a, b, c = 2a − b, d = a (a duplicate), z = 0 and e independent.
+    fn redundant() -> Matrix {
+        let mut j = random(30, 6, 21);
+        let (a, b) = (j.column(0).into_owned(), j.column(1).into_owned());
+        j.set_column(2, &(&a * 2.0 - &b));
+        j.set_column(3, &a);
+        j.set_column(4, &nalgebra::DVector::zeros(30));
+        j
+    }
+
+    #[test]
+    fn preference_order_decides_which_redundant_parameters_survive() {
+        let j = redundant();
+        let rank = analyze(&j, &names(6), DEFAULT_RANK_TOLERANCE).rank;
+        assert_eq!(rank, 3);
+        // No preference: the lowest columns of each equal-norm tie survive.
+        let plain = select_identifiable(&j, DEFAULT_RANK_TOLERANCE, None).expect("finite");
+        assert_eq!(plain.kept.len(), 3);
+        // Prefer c, then d, then the rest: c and d (= a) survive, a and b are dropped.
+        let priority = [2, 2, 0, 1, 2, 2];
+        let s = select_identifiable(&j, DEFAULT_RANK_TOLERANCE, Some(&priority)).expect("finite");
+        assert_eq!(s.kept, vec![2, 3, 5]);
+        assert_eq!(
+            s.dropped.iter().map(|d| d.column).collect::<Vec<_>>(),
+            vec![0, 1, 4]
+        );
+        let reason = |column: usize| {
+            &s.dropped
+                .iter()
+                .find(|d| d.column == column)
+                .expect("dropped")
+                .reason
+        };
+        // a is d itself; b = 2a − c = 2d − c.
+        let close = |terms: &[(usize, f64)], want: &[(usize, f64)]| {
+            terms.len() == want.len()
+                && terms
+                    .iter()
+                    .zip(want)
+                    .all(|(t, w)| t.0 == w.0 && (t.1 - w.1).abs() < 1e-10)
+        };
+        match reason(0) {
+            DropReason::RedundantWith(terms) => assert!(close(terms, &[(3, 1.0)]), "{terms:?}"),
+            other => panic!("a: {other:?}"),
+        }
+        match reason(1) {
+            DropReason::RedundantWith(terms) => {
+                let mut sorted = terms.clone();
+                sorted.sort_by_key(|t| t.0);
+                assert!(close(&sorted, &[(2, -1.0), (3, 2.0)]), "{terms:?}");
+            }
+            other => panic!("b: {other:?}"),
+        }
+        assert_eq!(reason(4), &DropReason::Invisible);
+        assert!(s.dropped.iter().all(|d| d.unexplained < 1e-12));
+        // The kept set has full rank, and units do not change the choice.
+        assert_eq!(
+            analyze(&j.select_columns(&s.kept), &names(3), DEFAULT_RANK_TOLERANCE).rank,
+            3
+        );
+        let mut units = j.clone();
+        units.column_mut(1).scale_mut(1e3);
+        let t = select_identifiable(&units, DEFAULT_RANK_TOLERANCE, Some(&priority)).expect("finite");
+        assert_eq!(t.kept, s.kept);
+        // With b in mm its coefficient in b's own units is 1e3 times smaller on c… and the
+        // same combination of columns.
+        let b = t.dropped.iter().find(|d| d.column == 1).expect("dropped");
+        if let DropReason::RedundantWith(terms) = &b.reason {
+            let rebuilt = terms.iter().fold(nalgebra::DVector::zeros(30), |acc, (i, c)| {
+                acc + units.column(*i) * *c
+            });
+            assert!((rebuilt - units.column(1)).norm() < 1e-9 * units.column(1).norm());
+        } else {
+            panic!("b is redundant");
+        }
+        // Preferring b over everything keeps b.
+        let b_first =
+            select_identifiable(&j, DEFAULT_RANK_TOLERANCE, Some(&[1, 0, 1, 1, 1, 1])).expect("finite");
+        assert!(b_first.kept.contains(&1));
     }
 
     #[test]
@@ -767,7 +931,7 @@ mod tests {
         let id = analyze(&bad, &names(2), DEFAULT_RANK_TOLERANCE);
         assert!(id.rank == 0 && id.singular_values[0].is_nan());
         assert!(row_space_projector(&bad, DEFAULT_RANK_TOLERANCE)[(0, 0)].is_nan());
-        assert!(select_identifiable(&bad, DEFAULT_RANK_TOLERANCE).is_empty());
+        assert!(select_identifiable(&bad, DEFAULT_RANK_TOLERANCE, None).is_none());
     }
 
     #[test]

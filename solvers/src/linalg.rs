@@ -9,7 +9,10 @@
 //!   columns. nalgebra's `ColPivQR` pivots on the largest *entry* of the remaining
 //!   block instead, which does not order the columns by how much they add.
 
-use crate::problem::Matrix;
+use crate::problem::{Matrix, Vector};
+use faer::dyn_stack::{MemBuffer, MemStack};
+use faer::linalg::{householder, qr};
+use faer::{Conj, Par};
 
 /// A thin singular value decomposition A = U diag(σ) Vᵀ of an m×n matrix, k = min(m, n).
 ///
@@ -191,60 +194,363 @@ fn rotate_columns(m: &mut Matrix, p: usize, q: usize, c: f64, s: f64) {
     }
 }
 
-/// A QR factorisation with column pivoting, A P = Q R (Q is not kept).
-#[derive(Debug, Clone, PartialEq)]
-pub struct PivotedQr {
-    /// The columns of A in pivot order: `permutation[k]` is the column of A that is
-    /// column k of A P.
-    pub permutation: Vec<usize>,
-    /// |R_kk|, k < min(m, n): the norm of column `permutation[k]` of A after removing
-    /// its components along the columns chosen before it. Non-increasing.
-    pub diagonal: Vec<f64>,
+/// Columns whose norm is at most this times the largest column norm are taken as
+/// exactly zero. Such a column is the round-off of a parameter without effect (e.g. a
+/// rotation about an axis through the only point measured: cross products of nearly
+/// parallel vectors, ~1e-16 of the others); scaled to unit norm it would turn
+/// round-off into a spurious identifiable direction. A real effect would need units
+/// twelve orders of magnitude apart to be mistaken for one.
+pub const NEGLIGIBLE_COLUMN: f64 = 1e-12;
+
+/// Column scales D = ‖Jⱼ‖; 1 for a zero or negligible column ([`NEGLIGIBLE_COLUMN`]).
+pub fn column_scales(jacobian: &Matrix) -> Vec<f64> {
+    let negligible = negligible_columns(jacobian);
+    jacobian
+        .column_iter()
+        .zip(negligible)
+        .map(|(c, zero)| if zero { 1.0 } else { c.norm() })
+        .collect()
 }
 
-/// Householder QR with column pivoting (Businger & Golub 1965; Golub & Van Loan
-/// Alg. 5.4.1): at step k the remaining column of largest norm (orthogonal to the
-/// columns chosen so far) is moved to position k. The first r pivots are then a
-/// well-conditioned choice of r columns: the rank-revealing subset selection of
-/// Golub, Klema & Stewart (1976).
+/// Whether each column of J is zero or negligible ([`NEGLIGIBLE_COLUMN`]).
+fn negligible_columns(jacobian: &Matrix) -> Vec<bool> {
+    let norms: Vec<f64> = jacobian.column_iter().map(|c| c.norm()).collect();
+    let largest = norms.iter().copied().fold(0.0, f64::max);
+    norms
+        .iter()
+        .map(|&d| !(d > NEGLIGIBLE_COLUMN * largest && d > 0.0))
+        .collect()
+}
+
+/// faer runs single-threaded here. With rayon's threads its blocked QR and SVD split
+/// the work by the number of threads, and the last bits of the results change with it
+/// (measured: singular values differing by 1e-15 between 1 and 2 threads), so a run
+/// would not be reproducible from one machine to another. The parallelism is where it
+/// is bitwise safe: in the Jacobian's independent row blocks.
+const PAR: Par = Par::Seq;
+
+/// One factorisation of a Jacobian J (m×n) that every consumer shares: rank decisions,
+/// the identifiable subspace, singular values, the Cramér–Rao covariance and
+/// least-squares solutions.
 ///
-/// Ties (columns whose norms agree to a relative 1e-10, e.g. after scaling every
-/// column to unit norm) go to the lowest column index, so that the choice does not
-/// hang on rounding. The remaining norms are recomputed at every step rather than
-/// downdated (n is small here; recomputing cannot lose accuracy).
-pub fn pivoted_qr(mut a: Matrix) -> PivotedQr {
-    let (m, n) = a.shape();
-    let mut permutation: Vec<usize> = (0..n).collect();
-    let mut diagonal = Vec::with_capacity(m.min(n));
-    for k in 0..m.min(n) {
-        let norms: Vec<f64> = (k..n).map(|j| a.column(j).rows(k, m - k).norm()).collect();
-        let largest = norms.iter().copied().fold(0.0, f64::max);
-        let pick = k + norms
+/// The columns are scaled to unit norm, Js = J D⁻¹ with D = diag(‖Jⱼ‖) ([`column_scales`];
+/// a negligible column is zero in Js), as in Hollerbach & Wampler (1996), so that
+/// nothing depends on the parameters' units. Then Js = Q R by Householder QR (faer's
+/// blocked QR, backward stable; Golub & Van Loan §5.2), Q kept as its Householder
+/// vectors (the m×min(m, n) storage of J itself: no m×m or m×n orthogonal matrix is
+/// formed), and the SVD of the small factor, R = U Σ Vᵀ (R is n×n for a tall J,
+/// m×n for a wide one, never padded), so that Js = (Q U) Σ Vᵀ with a complete n×n V.
+/// This is the R-bidiagonalisation of Chan (1982, "An improved algorithm for computing
+/// the singular value decomposition", ACM TOMS 8(1)): O(mn² + n³) work, of which the
+/// QR is most when m ≫ n. The numerical rank r counts the σᵢ > τ·σ₁.
+#[derive(Debug, Clone)]
+pub struct Decomposition {
+    tolerance: f64,
+    scales: Vec<f64>,
+    negligible: Vec<bool>,
+    /// Householder vectors of Q (m×k, unit lower trapezoidal) and faer's block coefficients.
+    householder: faer::Mat<f64>,
+    householder_coefficients: faer::Mat<f64>,
+    /// R, k×n upper trapezoidal, k = min(m, n).
+    r: Matrix,
+    /// n singular values of Js, descending; those beyond k are 0.
+    singular_values: Vec<f64>,
+    /// Left singular vectors of R, k×k.
+    u: Matrix,
+    /// Right singular vectors of Js, n×n.
+    v: Matrix,
+    rank: usize,
+}
+
+impl Decomposition {
+    /// Factor J with relative rank tolerance τ = `tolerance` (relative to σ₁ of Js).
+    /// `None` if J is not finite or the SVD of R does not converge.
+    pub fn of(jacobian: &Matrix, tolerance: f64) -> Option<Decomposition> {
+        if jacobian.iter().any(|v| !v.is_finite()) {
+            return None;
+        }
+        let (m, n) = jacobian.shape();
+        let k = m.min(n);
+        let negligible = negligible_columns(jacobian);
+        let scales = column_scales(jacobian);
+        let par = PAR;
+        let mut factored = faer::Mat::<f64>::from_fn(m, n, |i, j| {
+            if negligible[j] {
+                0.0
+            } else {
+                jacobian[(i, j)] / scales[j]
+            }
+        });
+        let block_size = qr::no_pivoting::factor::recommended_block_size::<f64>(m, n).max(1);
+        let mut coefficients = faer::Mat::<f64>::zeros(block_size, k);
+        if k > 0 {
+            let scratch = qr::no_pivoting::factor::qr_in_place_scratch::<f64>(
+                m,
+                n,
+                block_size,
+                par,
+                Default::default(),
+            );
+            qr::no_pivoting::factor::qr_in_place(
+                factored.as_mut(),
+                coefficients.as_mut(),
+                par,
+                MemStack::new(&mut MemBuffer::new(scratch)),
+                Default::default(),
+            );
+        }
+        let r = Matrix::from_fn(k, n, |i, j| if i <= j { factored[(i, j)] } else { 0.0 });
+        let householder = faer::Mat::<f64>::from_fn(m, k, |i, j| match i.cmp(&j) {
+            std::cmp::Ordering::Less => 0.0,
+            std::cmp::Ordering::Equal => 1.0,
+            std::cmp::Ordering::Greater => factored[(i, j)],
+        });
+        drop(factored);
+        let (sigma, u, v) = if k == 0 {
+            (Vec::new(), Matrix::zeros(0, 0), Matrix::identity(n, n))
+        } else {
+            full_svd(&r, PAR)?
+        };
+        let mut singular_values = sigma;
+        singular_values.resize(n, 0.0);
+        let cutoff = tolerance * singular_values.first().copied().unwrap_or(0.0);
+        let rank = singular_values
             .iter()
-            .position(|&x| x >= largest * (1.0 - 1e-10))
-            .unwrap_or(0);
-        a.swap_columns(k, pick);
-        permutation.swap(k, pick);
-        diagonal.push(largest);
-        if largest == 0.0 {
-            continue;
-        }
-        // Householder reflection H = I − 2wwᵀ/(wᵀw) taking a[k.., k] to ∓‖·‖e₁.
-        let mut w = a.column(k).rows(k, m - k).into_owned();
-        let alpha = if w[0] >= 0.0 { -largest } else { largest };
-        w[0] -= alpha;
-        let ww = w.norm_squared();
-        for j in k..n {
-            let mut column = a.column_mut(j);
-            let mut below = column.rows_mut(k, m - k);
-            let f = 2.0 * w.dot(&below) / ww;
-            below.axpy(-f, &w, 1.0);
-        }
+            .take_while(|&&s| s > 0.0 && s > cutoff)
+            .count();
+        Some(Decomposition {
+            tolerance,
+            scales,
+            negligible,
+            householder,
+            householder_coefficients: coefficients,
+            r,
+            singular_values,
+            u,
+            v,
+            rank,
+        })
     }
-    PivotedQr {
-        permutation,
-        diagonal,
+
+    /// Numerical rank r of Js.
+    pub fn rank(&self) -> usize {
+        self.rank
     }
+
+    /// The rank tolerance τ.
+    pub fn tolerance(&self) -> f64 {
+        self.tolerance
+    }
+
+    /// Rows m of J.
+    pub fn num_rows(&self) -> usize {
+        self.householder.nrows()
+    }
+
+    /// Columns n of J.
+    pub fn num_params(&self) -> usize {
+        self.scales.len()
+    }
+
+    /// The n singular values of Js, descending (for m < n the last n − m are 0).
+    pub fn singular_values(&self) -> &[f64] {
+        &self.singular_values
+    }
+
+    /// The column scales D ([`column_scales`]).
+    pub fn column_scales(&self) -> &[f64] {
+        &self.scales
+    }
+
+    /// Whether column j of J is zero or negligible ([`NEGLIGIBLE_COLUMN`]): changing
+    /// parameter j changes no residual.
+    pub fn is_negligible(&self, j: usize) -> bool {
+        self.negligible[j]
+    }
+
+    /// R (k×n, upper trapezoidal, k = min(m, n)): Js = Q R, so any subset of columns of
+    /// Js has the lengths, angles and linear dependencies of the same columns of R.
+    pub fn r_factor(&self) -> &Matrix {
+        &self.r
+    }
+
+    /// The complete right singular vectors V (n×n) of Js, in the order of
+    /// [`Self::singular_values`], in scaled coordinates y = D x.
+    pub fn right_singular_vectors(&self) -> &Matrix {
+        &self.v
+    }
+
+    /// A basis B = D⁻¹[v₁ … vᵣ] (n×r, unscaled parameters) of the directions J can see.
+    /// Steps x = x₀ + B z span the complement of the null space of J that is orthogonal
+    /// to it in the scaled coordinates y = D x, so a step B z is the one of least scaled
+    /// norm among those with its first-order effect J B z; and J B = Q U Σᵣ has
+    /// orthogonal columns.
+    pub fn identifiable_basis(&self) -> Matrix {
+        let mut basis = self.v.columns(0, self.rank).into_owned();
+        for (j, s) in self.scales.iter().enumerate() {
+            basis.row_mut(j).unscale_mut(*s);
+        }
+        basis
+    }
+
+    /// An orthonormal basis (n×r, unscaled parameters) of the row space of J, the
+    /// complement of its null space: D·span(v₁…vᵣ).
+    pub fn row_space_basis(&self) -> Matrix {
+        let mut row = self.v.columns(0, self.rank).into_owned();
+        for (j, s) in self.scales.iter().enumerate() {
+            row.row_mut(j).scale_mut(*s);
+        }
+        orthonormal(row)
+    }
+
+    /// An orthonormal basis (n×(n − r), unscaled parameters) of the numerical null
+    /// space of J: D⁻¹·span(vᵣ₊₁…vₙ), orthogonal to [`Self::row_space_basis`].
+    pub fn null_space_basis(&self) -> Matrix {
+        let n = self.num_params();
+        let mut null = self.v.columns(self.rank, n - self.rank).into_owned();
+        for (j, s) in self.scales.iter().enumerate() {
+            null.row_mut(j).unscale_mut(*s);
+        }
+        orthonormal(null)
+    }
+
+    /// The share of the linear function cᵀx that the data cannot see: the norm of the
+    /// component of D⁻¹c (c in column-scaled coordinates) in the null space of Js,
+    /// relative to ‖D⁻¹c‖ (0 for c = 0). cᵀx is identifiable when this is ~0.
+    pub fn null_space_share(&self, c: &[f64]) -> f64 {
+        let scaled = Vector::from_iterator(c.len(), c.iter().zip(&self.scales).map(|(c, d)| c / d));
+        let norm = scaled.norm();
+        if norm == 0.0 {
+            return 0.0;
+        }
+        let n = self.num_params();
+        (self.v.columns(self.rank, n - self.rank).transpose() * scaled).norm() / norm
+    }
+
+    /// G (n×r) with G Gᵀ = (JᵀJ)⁺, the Moore–Penrose pseudo-inverse of JᵀJ truncated to
+    /// the identifiable subspace: with D V_r = Q_v T (thin QR, T r×r upper triangular),
+    /// G = Q_v T⁻ᵀ Σᵣ⁻¹. For J the weighted Jacobian diag(σₖ⁻¹)·J of rows with Gaussian
+    /// noise σₖ this is the Cramér–Rao covariance of the parameters (see
+    /// [`crate::identifiability::covariance`]). O(n r²), nothing of size m.
+    pub fn covariance_factor(&self) -> Matrix {
+        let n = self.num_params();
+        let r = self.rank;
+        if r == 0 {
+            return Matrix::zeros(n, 0);
+        }
+        let mut dv = self.v.columns(0, r).into_owned();
+        for (j, s) in self.scales.iter().enumerate() {
+            dv.row_mut(j).scale_mut(*s);
+        }
+        let qr = dv.qr();
+        let (q, t) = (qr.q(), qr.r());
+        let mut x = Matrix::from_diagonal(&Vector::from_iterator(
+            r,
+            self.singular_values[..r].iter().map(|s| 1.0 / s),
+        ));
+        // T is invertible: D V_r has full column rank (D > 0, V orthonormal).
+        t.tr_solve_upper_triangular_mut(&mut x);
+        q * x
+    }
+
+    /// (JᵀJ)⁺ on the identifiable subspace, G Gᵀ with G from [`Self::covariance_factor`].
+    pub fn covariance(&self) -> Matrix {
+        let g = self.covariance_factor();
+        &g * g.transpose()
+    }
+
+    /// The components c = [u₁ … uᵣ]ᵀ Qᵀ b (r entries) of a residual b (m entries) along
+    /// the directions J sees (the left singular vectors Q U of Js): ½‖c‖² is the
+    /// reduction of ½‖b‖² that the Gauss–Newton step on the identifiable subspace
+    /// predicts. Qᵀb from the Householder vectors, O(mk).
+    ///
+    /// # Panics
+    /// If b does not have m entries (a programming error).
+    pub fn visible_components(&self, residual: &Vector) -> Vector {
+        let (m, k) = self.householder.shape();
+        assert_eq!(
+            residual.len(),
+            m,
+            "visible_components: {} entries for {m} rows",
+            residual.len()
+        );
+        let mut b = faer::Mat::<f64>::from_fn(m, 1, |i, _| residual[i]);
+        if k > 0 {
+            let par = PAR;
+            let scratch =
+                householder::apply_block_householder_sequence_transpose_on_the_left_in_place_scratch::<f64>(
+                    m,
+                    self.householder_coefficients.nrows(),
+                    1,
+                );
+            householder::apply_block_householder_sequence_transpose_on_the_left_in_place_with_conj(
+                self.householder.as_ref(),
+                self.householder_coefficients.as_ref(),
+                Conj::No,
+                b.as_mut(),
+                par,
+                MemStack::new(&mut MemBuffer::new(scratch)),
+            );
+        }
+        let qtb = Vector::from_fn(k, |i, _| b[(i, 0)]);
+        self.u.columns(0, self.rank).transpose() * qtb
+    }
+
+    /// The least-squares solution x of J x ≈ b on the identifiable subspace, of least
+    /// scaled norm ‖D x‖ among the minimisers of ‖J x − b‖ there:
+    /// x = D⁻¹ Vᵣ Σᵣ⁻¹ Uᵣᵀ Qᵀ b, the truncated-SVD solution of the column-scaled
+    /// system (Hansen 1987, "The truncated SVD as a method for regularization", BIT 27).
+    pub fn solve_least_squares(&self, residual: &Vector) -> Vector {
+        let c = self.visible_components(residual);
+        let y = Vector::from_iterator(self.rank, c.iter().zip(&self.singular_values).map(|(c, s)| c / s));
+        let mut x = self.v.columns(0, self.rank) * y;
+        for (xj, d) in x.iter_mut().zip(&self.scales) {
+            *xj /= d;
+        }
+        x
+    }
+}
+
+/// Orthonormal basis of the columns of x (n×k, full column rank, k ≤ n): the thin Q
+/// of its Householder QR.
+fn orthonormal(x: Matrix) -> Matrix {
+    if x.ncols() == 0 {
+        return x;
+    }
+    x.qr().q()
+}
+
+/// Full SVD of a (k×n, k ≤ n) by faer: σ (k, descending), U (k×k), V (n×n).
+fn full_svd(a: &Matrix, par: Par) -> Option<(Vec<f64>, Matrix, Matrix)> {
+    let (k, n) = a.shape();
+    let view = faer::MatRef::from_column_major_slice(a.as_slice(), k, n);
+    let mut s = faer::diag::Diag::<f64>::zeros(k);
+    let mut u = faer::Mat::<f64>::zeros(k, k);
+    let mut v = faer::Mat::<f64>::zeros(n, n);
+    let scratch = faer::linalg::svd::svd_scratch::<f64>(
+        k,
+        n,
+        faer::linalg::svd::ComputeSvdVectors::Full,
+        faer::linalg::svd::ComputeSvdVectors::Full,
+        par,
+        Default::default(),
+    );
+    faer::linalg::svd::svd(
+        view,
+        s.as_mut(),
+        Some(u.as_mut()),
+        Some(v.as_mut()),
+        par,
+        MemStack::new(&mut MemBuffer::new(scratch)),
+        Default::default(),
+    )
+    .ok()?;
+    let sigma: Vec<f64> = (0..k).map(|i| s[i]).collect();
+    Some((
+        sigma,
+        Matrix::from_fn(k, k, |i, j| u[(i, j)]),
+        Matrix::from_fn(n, n, |i, j| v[(i, j)]),
+    ))
 }
 
 #[cfg(test)]
@@ -296,24 +602,129 @@ mod tests {
         assert!(svd(a).is_none());
     }
 
-    #[test]
-    fn pivoted_qr_orders_columns_by_what_they_add() {
-        // Column 1 is twice column 0; column 2 is the largest; column 3 is independent.
-        let a = Matrix::from_columns(&[
-            nalgebra::DVector::from_vec(vec![1.0, 0.0, 0.0, 0.0]),
-            nalgebra::DVector::from_vec(vec![2.0, 0.0, 0.0, 0.0]),
-            nalgebra::DVector::from_vec(vec![0.0, 3.0, 0.0, 0.0]),
-            nalgebra::DVector::from_vec(vec![0.5, 0.5, 1.0, 0.0]),
-        ]);
-        let qr = pivoted_qr(a);
-        assert_eq!(qr.permutation, vec![2, 1, 3, 0]);
-        assert!((qr.diagonal[0] - 3.0).abs() < 1e-15 && (qr.diagonal[1] - 2.0).abs() < 1e-15);
-        assert!((qr.diagonal[2] - 1.0).abs() < 1e-15 && qr.diagonal[3].abs() < 1e-15);
+    /// A random m×n matrix of rank `rank` (product of random m×rank and rank×n).
+    fn random_of_rank(m: usize, n: usize, rank: usize, seed: u64) -> Matrix {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        let a = Matrix::from_fn(m, rank, |_, _| rng.random_range(-1.0..1.0));
+        let b = Matrix::from_fn(rank, n, |_, _| rng.random_range(-1.0..1.0));
+        a * b
+    }
+
+    /// J D⁻¹ with unit columns, the matrix a [`Decomposition`] factors.
+    fn unit_columns(j: &Matrix) -> Matrix {
+        let mut s = j.clone();
+        for mut c in s.column_iter_mut() {
+            let norm = c.norm();
+            c /= norm;
+        }
+        s
     }
 
     #[test]
-    fn pivoted_qr_breaks_ties_towards_the_first_column() {
-        let qr = pivoted_qr(Matrix::identity(3, 3));
-        assert_eq!(qr.permutation, vec![0, 1, 2]);
+    fn decomposition_agrees_with_nalgebra_svd_tall_wide_and_rank_deficient() {
+        for (m, n, rank, seed) in [
+            (60, 8, 8, 1),
+            (60, 8, 5, 2),
+            (5, 9, 5, 3),
+            (6, 9, 3, 4),
+            (9, 9, 9, 5),
+        ] {
+            let mut j = random_of_rank(m, n, rank, seed);
+            // Units far apart must not matter.
+            j.column_mut(1).scale_mut(1e4);
+            let d = Decomposition::of(&j, 1e-8).expect("finite");
+            assert_eq!(d.rank(), rank, "{m}×{n}");
+            let reference = unit_columns(&j).svd(true, true);
+            let mut want: Vec<f64> = reference.singular_values.iter().copied().collect();
+            want.sort_by(|a, b| b.total_cmp(a));
+            want.resize(n, 0.0);
+            for (got, want) in d.singular_values().iter().zip(&want) {
+                assert!((got - want).abs() < 1e-13, "{m}×{n}: {got} vs {want}");
+            }
+            // V is orthogonal, and Js V = U Σ: columns beyond the rank are the null space.
+            let v = d.right_singular_vectors();
+            assert!((v.transpose() * v - Matrix::identity(n, n)).amax() < 1e-13);
+            let js_v = unit_columns(&j) * v;
+            for (i, s) in d.singular_values().iter().enumerate() {
+                assert!((js_v.column(i).norm() - s).abs() < 1e-13);
+            }
+            // The null space basis is orthonormal and annihilated by J.
+            let null = d.null_space_basis();
+            assert_eq!(null.ncols(), n - rank);
+            assert!((&j * &null).amax() < 1e-10 * j.amax());
+            let row = d.row_space_basis();
+            assert!((row.transpose() * &null).amax() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn least_squares_solution_is_the_truncated_svd_solution() {
+        // Full column rank: the normal-equation solution.
+        let j = random_of_rank(40, 6, 6, 7);
+        let b = random_of_rank(40, 1, 1, 8).column(0).into_owned();
+        let d = Decomposition::of(&j, 1e-10).expect("finite");
+        let x = d.solve_least_squares(&b);
+        let want = (j.transpose() * &j).try_inverse().expect("invertible") * j.transpose() * &b;
+        assert!((&x - &want).amax() < 1e-10 * want.amax());
+        // ½‖c‖² is the Gauss–Newton reduction ½(‖b‖² − ‖J x − b‖²).
+        let c = d.visible_components(&b);
+        let reduction = 0.5 * (b.norm_squared() - (&j * &x - &b).norm_squared());
+        assert!((0.5 * c.norm_squared() - reduction).abs() < 1e-12 * b.norm_squared());
+        // Rank-deficient and wide: the minimum-norm solution in scaled coordinates,
+        // which nalgebra's pseudo-inverse of Js gives.
+        for (m, n, rank) in [(30, 7, 4), (4, 9, 4)] {
+            let j = random_of_rank(m, n, rank, 9);
+            let b = random_of_rank(m, 1, 1, 10).column(0).into_owned();
+            let d = Decomposition::of(&j, 1e-10).expect("finite");
+            let x = d.solve_least_squares(&b);
+            let y = unit_columns(&j).pseudo_inverse(1e-10).expect("pseudo-inverse") * &b;
+            let scaled = Vector::from_iterator(n, x.iter().zip(d.column_scales()).map(|(x, s)| x * s));
+            assert!((&scaled - &y).amax() < 1e-9 * y.amax(), "{m}×{n}");
+        }
+    }
+
+    #[test]
+    fn covariance_is_the_moore_penrose_inverse_of_the_normal_matrix() {
+        let j = random_of_rank(50, 7, 5, 11);
+        let d = Decomposition::of(&j, 1e-8).expect("finite");
+        let c = d.covariance();
+        let m = j.transpose() * &j;
+        let scale = c.amax();
+        assert!((&c * &m * &c - &c).amax() < 1e-9 * scale);
+        assert!((&m * &c * &m - &m).amax() < 1e-9 * m.amax());
+        assert!((&m * &c - (&m * &c).transpose()).amax() < 1e-9);
+        // Full rank: the inverse.
+        let j = random_of_rank(50, 7, 7, 12);
+        let c = Decomposition::of(&j, 1e-8).expect("finite").covariance();
+        let want = (j.transpose() * &j).try_inverse().expect("invertible");
+        assert!((&c - &want).amax() < 1e-10 * want.amax());
+    }
+
+    #[test]
+    fn the_thread_pool_does_not_change_the_factorisation() {
+        let j = random_of_rank(600, 120, 100, 13);
+        let parallel = Decomposition::of(&j, 1e-8).expect("finite");
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(1)
+            .build()
+            .expect("a pool");
+        let single = pool.install(|| Decomposition::of(&j, 1e-8).expect("finite"));
+        assert_eq!(parallel.singular_values(), single.singular_values());
+        assert_eq!(parallel.right_singular_vectors(), single.right_singular_vectors());
+    }
+
+    #[test]
+    fn negligible_columns_and_non_finite_jacobians() {
+        let mut j = random_of_rank(10, 3, 3, 14);
+        j.set_column(2, &(random_of_rank(10, 1, 1, 15).column(0) * 1e-17));
+        let d = Decomposition::of(&j, 1e-8).expect("finite");
+        assert_eq!(d.rank(), 2);
+        assert!(d.is_negligible(2) && !d.is_negligible(0));
+        assert_eq!(d.column_scales()[2], 1.0);
+        j[(0, 0)] = f64::NAN;
+        assert!(Decomposition::of(&j, 1e-8).is_none());
+        let empty = Decomposition::of(&Matrix::zeros(0, 3), 1e-8).expect("finite");
+        assert_eq!((empty.rank(), empty.null_space_basis().ncols()), (0, 3));
     }
 }

@@ -20,7 +20,8 @@
 //! converges only linearly, and its parameters wander along those directions. So the
 //! steps are held to the directions the Jacobian can see: the crate searches z in
 //! x = x₀ + B z, B = D⁻¹[v₁ … vᵣ] from the SVD of the column-scaled J(x₀)
-//! ([`identifiable_basis`]), and sees the Jacobian J B. This is the truncated-SVD
+//! ([`Decomposition::identifiable_basis`]: one QR of J, the SVD of its n×n factor),
+//! and sees the Jacobian J B. This is the truncated-SVD
 //! Gauss–Newton step (least scaled norm among steps of equal effect) with the subspace
 //! fixed at the start. Where the crate converges, the Jacobian is analysed again: the
 //! directions it sees there may differ from those at the start, in number (a start
@@ -36,7 +37,8 @@ mod adapter;
 use crate::backend::{Backend, RunContext, Solvable, SolverOutcome};
 use crate::error::SolverError;
 use crate::evaluation::Evaluator;
-use crate::identifiability::{identifiable_basis, DEFAULT_RANK_TOLERANCE};
+use crate::identifiability::DEFAULT_RANK_TOLERANCE;
+use crate::linalg::Decomposition;
 use crate::options::OptionReader;
 use crate::problem::{Jacobian, Matrix, ProblemError, Vector};
 use crate::record::{Termination, TerminationStatus};
@@ -266,7 +268,11 @@ pub fn minimize<P: Jacobian>(
         rounds += 1;
         let (subspace, start_jacobian) = match analysis.take() {
             None => (None, None),
-            Some(Analysis { jacobian, basis }) => {
+            Some(Analysis {
+                jacobian,
+                decomposition,
+            }) => {
+                let basis = decomposition.as_ref().map(Decomposition::identifiable_basis);
                 let rank = basis.as_ref().map_or(n, |b| b.ncols());
                 if rounds == 1 && rank > 0 && rank < n {
                     notes.push(format!(
@@ -310,14 +316,8 @@ pub fn minimize<P: Jacobian>(
             _ => (evaluator.jacobian(&x), evaluator.residuals(&x)),
         };
         let here = analyse(jacobian);
-        let predicted = match (&here, &residual) {
-            (
-                Analysis {
-                    jacobian: Ok(j),
-                    basis: Some(b),
-                },
-                Ok(r),
-            ) => gauss_newton_reduction(j, b, r),
+        let predicted = match (&here.decomposition, &residual) {
+            (Some(d), Ok(r)) => 0.5 * d.visible_components(r).norm_squared(),
             _ => 0.0,
         };
         let cost = report.objective_function;
@@ -333,7 +333,7 @@ pub fn minimize<P: Jacobian>(
             "at iteration {} (cost {cost:e}) a Gauss-Newton step over the {} directions the Jacobian \
              sees there predicted a further reduction of {predicted:e}: continued along them",
             observed.jacobians,
-            here.basis.as_ref().map_or(n, |b| b.ncols())
+            here.decomposition.as_ref().map_or(n, Decomposition::rank)
         ));
         analysis = Some(here);
     };
@@ -366,39 +366,25 @@ pub fn minimize<P: Jacobian>(
 /// in the directions the Jacobian sees there).
 pub const MAX_ROUNDS: usize = 10;
 
-/// The reduction of ½‖r‖² that the Gauss–Newton step over the directions `basis`
-/// predicts, ½‖P r‖², P the orthogonal projector onto the range of G = J·B. With B
-/// from [`identifiable_basis`] the columns of G = U Σ are orthogonal, so
-/// ½‖P r‖² = ½ Σᵢ (gᵢᵀr)²/‖gᵢ‖².
-fn gauss_newton_reduction(jacobian: &Matrix, basis: &Matrix, residual: &Vector) -> f64 {
-    let g = jacobian * basis;
-    0.5 * g
-        .column_iter()
-        .map(|column| {
-            let norm2 = column.norm_squared();
-            if norm2 > 0.0 {
-                column.dot(residual).powi(2) / norm2
-            } else {
-                0.0
-            }
-        })
-        .sum::<f64>()
-}
-
-/// A Jacobian evaluation and, if it gave a finite J, the basis of the directions J
-/// sees ([`identifiable_basis`]).
+/// A Jacobian evaluation and, if it gave a finite J, its [`Decomposition`]: the
+/// basis of the directions J sees, and the reduction of ½‖r‖² that the Gauss–Newton
+/// step over all of them predicts, ½‖Uᵣᵀ Qᵀ r‖²
+/// ([`Decomposition::visible_components`]).
 struct Analysis {
     jacobian: Result<Matrix, ProblemError>,
-    basis: Option<Matrix>,
+    decomposition: Option<Decomposition>,
 }
 
 impl Analysis {
     fn of(jacobian: Result<Matrix, ProblemError>, rank_tolerance: f64) -> Self {
-        let basis = jacobian
+        let decomposition = jacobian
             .as_ref()
             .ok()
-            .and_then(|j| identifiable_basis(j, rank_tolerance));
-        Analysis { jacobian, basis }
+            .and_then(|j| Decomposition::of(j, rank_tolerance));
+        Analysis {
+            jacobian,
+            decomposition,
+        }
     }
 }
 
