@@ -51,14 +51,44 @@ impl Default for Weights {
     }
 }
 
-/// The effect of one parameter on the chain: a point P after it moves by
-/// `translation + rotation × (P − pivot)`, and the tip turns by `rotation`.
+/// The six-parameter sensitivity kernel shared by the residual Jacobian and the
+/// thesis's linear model (`linear_model.rs`): the first-order effect of one error
+/// parameter of a frame on the chain (Lin 2008, Eq. 4.3b). A translation error moves
+/// every point after the frame by `translation`; a rotation error turns them about the
+/// world axis `rotation` through `pivot`, so a point P moves by
+/// `translation + rotation × (P − pivot)` and the tip turns by `rotation`.
 #[derive(Debug, Clone, Copy)]
-struct Sensitivity {
-    column: usize,
+pub(crate) struct Sensitivity {
     translation: Vector3<f64>,
-    rotation: Vector3<f64>,
+    pub(crate) rotation: Vector3<f64>,
     pivot: Vector3<f64>,
+}
+
+impl Sensitivity {
+    /// A translation error along the world direction `axis` (a column of the frame's
+    /// rotation for Δx, Δy, Δz of a link; a unit vector for the base).
+    pub(crate) fn translation(axis: Vector3<f64>) -> Self {
+        Sensitivity {
+            translation: axis,
+            rotation: Vector3::zeros(),
+            pivot: Vector3::zeros(),
+        }
+    }
+
+    /// A rotation error about the world axis `axis` (the frame's rate axis of Δp, Δr
+    /// or Δs, Eq. 4.25) through the frame's origin `pivot`.
+    pub(crate) fn rotation(axis: Vector3<f64>, pivot: Vector3<f64>) -> Self {
+        Sensitivity {
+            translation: Vector3::zeros(),
+            rotation: axis,
+            pivot,
+        }
+    }
+
+    /// The first-order motion of the point `p` (world) per unit of the parameter.
+    pub(crate) fn point(&self, p: &Vector3<f64>) -> Vector3<f64> {
+        self.translation + self.rotation.cross(&(p - self.pivot))
+    }
 }
 
 /// Where a free parameter acts (see [`CalibrationProblem::slots`]).
@@ -72,12 +102,6 @@ enum Slot {
     LinkTranslation(usize, usize),
     /// A static PRY angle of the module at this link: its column of Φ(θ_s).
     LinkRotation(usize, Vector3<f64>),
-}
-
-impl Sensitivity {
-    fn point(&self, p: &Vector3<f64>) -> Vector3<f64> {
-        self.translation + self.rotation.cross(&(p - self.pivot))
-    }
 }
 
 /// The calibration problem: a robot model to correct, which parameters are free,
@@ -301,32 +325,15 @@ impl CalibrationProblem {
         out.clear();
         // Each built whole rather than zeroed and then patched field by field, which
         // stalls on store forwarding when it is copied (Jacobian 17 → 11 µs, MRR-1).
-        let zero = Vector3::zeros();
-        out.extend(slots.iter().enumerate().map(|(column, slot)| match *slot {
-            Slot::BaseTranslation(c) => Sensitivity {
-                column,
-                translation: Vector3::ith(c, 1.0),
-                rotation: zero,
-                pivot: zero,
-            },
-            Slot::BaseRotation(axis) => Sensitivity {
-                column,
-                translation: zero,
-                rotation: axis,
-                pivot: chain.base_position,
-            },
-            Slot::LinkTranslation(link, c) => Sensitivity {
-                column,
-                translation: frames[link].rotation.column(c).into(),
-                rotation: zero,
-                pivot: zero,
-            },
-            Slot::LinkRotation(link, axis) => Sensitivity {
-                column,
-                translation: zero,
-                rotation: frames[link].parent_rotation * axis,
-                pivot: frames[link].origin,
-            },
+        out.extend(slots.iter().map(|slot| match *slot {
+            Slot::BaseTranslation(c) => Sensitivity::translation(Vector3::ith(c, 1.0)),
+            Slot::BaseRotation(axis) => Sensitivity::rotation(axis, chain.base_position),
+            Slot::LinkTranslation(link, c) => {
+                Sensitivity::translation(frames[link].rotation.column(c).into())
+            }
+            Slot::LinkRotation(link, axis) => {
+                Sensitivity::rotation(frames[link].parent_rotation * axis, frames[link].origin)
+            }
         }));
         tip
     }
@@ -368,57 +375,117 @@ impl Residuals for CalibrationProblem {
     }
 }
 
-impl Jacobian for CalibrationProblem {
-    fn jacobian(&self, x: &Vector) -> Result<Matrix, ProblemError> {
-        self.check(x)?;
-        let chain = self.chain(x);
+/// Entries (rows × parameters) of a Jacobian from which its measurements' blocks are
+/// computed on rayon's threads. Below it (MRR-1 from 50 poses: 300 × 18 = 5 400) the
+/// threads cost more than they save; above it (72 parameters × 500 poses: 216 000)
+/// the blocks are independent and the speed-up is about the number of cores. Each
+/// block is computed by the same code either way and written into its own rows, so
+/// the Jacobian is bitwise the same (tested).
+pub const PARALLEL_JACOBIAN: usize = 50_000;
+
+/// Per-thread scratch of [`CalibrationProblem::jacobian_block`].
+#[derive(Default)]
+struct Scratch {
+    frames: Vec<LinkFrame>,
+    sens: Vec<Sensitivity>,
+    sens_b: Vec<Sensitivity>,
+}
+
+impl CalibrationProblem {
+    /// The Jacobian rows of one measurement (rows × n, column-major: entry (r, c) at
+    /// `block[c·rows + r]`), into a zeroed `block`.
+    fn jacobian_block(
+        &self,
+        chain: &Chain,
+        slots: &[Slot],
+        (m, motions): (&Measurement, &MeasurementMotions),
+        scratch: &mut Scratch,
+        block: &mut [f64],
+    ) {
         let w1 = self.weights.position;
         let w2 = self.weights.orientation;
         let rows = self.rows_per_measurement;
-        let mut jac = Matrix::zeros(self.num_residuals(), self.layout.len());
-        let mut frames = Vec::with_capacity(chain.links.len());
-        let slots = self.slots(&chain);
-        let mut sens = Vec::with_capacity(self.layout.len());
-        let mut sens_b = Vec::with_capacity(self.layout.len());
-        let target = self.target();
-        for (i, (m, motions)) in self.dataset.measurements.iter().zip(&self.motions).enumerate() {
-            let row = i * rows;
-            let tip = self.sensitivities(&chain, &slots, &motions.a, &mut frames, &mut sens);
-            match &m.observation {
-                Observation::Position(_) => {
-                    for s in &sens {
-                        set3(&mut jac, row, s.column, &(s.point(&tip.position) * w1));
-                    }
+        let mut set3 = |row: usize, column: usize, v: &Vector3<f64>| {
+            let at = column * rows + row;
+            block[at] = v.x;
+            block[at + 1] = v.y;
+            block[at + 2] = v.z;
+        };
+        let Scratch { frames, sens, sens_b } = scratch;
+        let tip = self.sensitivities(chain, slots, &motions.a, frames, sens);
+        match &m.observation {
+            Observation::Position(_) => {
+                for (column, s) in sens.iter().enumerate() {
+                    set3(0, column, &(s.point(&tip.position) * w1));
                 }
-                Observation::Pose { rotation, .. } => {
-                    let jinv: Matrix3<f64> =
-                        left_jacobian_inverse(&log_so3(&(tip.rotation * rotation.transpose())));
-                    for s in &sens {
-                        set3(&mut jac, row, s.column, &(s.point(&tip.position) * w1));
-                        set3(&mut jac, row + 3, s.column, &(jinv * s.rotation * w2));
-                    }
+            }
+            Observation::Pose { rotation, .. } => {
+                let jinv: Matrix3<f64> =
+                    left_jacobian_inverse(&log_so3(&(tip.rotation * rotation.transpose())));
+                for (column, s) in sens.iter().enumerate() {
+                    set3(0, column, &(s.point(&tip.position) * w1));
+                    set3(3, column, &(jinv * s.rotation * w2));
                 }
-                Observation::ThreePoint(_) => {
-                    for (k, t) in target.iter().enumerate() {
-                        let p = tip.position + tip.rotation * t;
-                        for s in &sens {
-                            set3(&mut jac, row + 3 * k, s.column, &(s.point(&p) * w1));
-                        }
-                    }
-                }
-                Observation::Distance { .. } => {
-                    let tip_b = self.sensitivities(&chain, &slots, &motions.b, &mut frames, &mut sens_b);
-                    let d = tip.position - tip_b.position;
-                    let n = d.norm();
-                    let u = if n > 0.0 { d / n } else { Vector3::zeros() };
-                    for (a, b) in sens.iter().zip(&sens_b) {
-                        jac[(row, a.column)] =
-                            w1 * u.dot(&(a.point(&tip.position) - b.point(&tip_b.position)));
+            }
+            Observation::ThreePoint(_) => {
+                for (k, t) in self.target().iter().enumerate() {
+                    let p = tip.position + tip.rotation * t;
+                    for (column, s) in sens.iter().enumerate() {
+                        set3(3 * k, column, &(s.point(&p) * w1));
                     }
                 }
             }
+            Observation::Distance { .. } => {
+                let tip_b = self.sensitivities(chain, slots, &motions.b, frames, sens_b);
+                let d = tip.position - tip_b.position;
+                let n = d.norm();
+                let u = if n > 0.0 { d / n } else { Vector3::zeros() };
+                for (column, (a, b)) in sens.iter().zip(sens_b.iter()).enumerate() {
+                    block[column * rows] = w1 * u.dot(&(a.point(&tip.position) - b.point(&tip_b.position)));
+                }
+            }
+        }
+    }
+
+    /// The Jacobian, its measurements' blocks on rayon's threads when `parallel`.
+    fn jacobian_with(&self, x: &Vector, parallel: bool) -> Result<Matrix, ProblemError> {
+        self.check(x)?;
+        let chain = self.chain(x);
+        let slots = self.slots(&chain);
+        let (rows, n) = (self.rows_per_measurement, self.layout.len());
+        let mut blocks = vec![0.0; self.num_residuals() * n];
+        let measurements = self.dataset.measurements.iter().zip(&self.motions);
+        let size = (rows * n).max(1);
+        if parallel {
+            use rayon::prelude::*;
+            blocks
+                .par_chunks_mut(size)
+                .zip(self.dataset.measurements.par_iter().zip(self.motions.par_iter()))
+                .for_each_init(Scratch::default, |scratch, (block, measurement)| {
+                    self.jacobian_block(&chain, &slots, measurement, scratch, block)
+                });
+        } else {
+            let mut scratch = Scratch::default();
+            for (block, measurement) in blocks.chunks_mut(size).zip(measurements) {
+                self.jacobian_block(&chain, &slots, measurement, &mut scratch, block);
+            }
+        }
+        let mut jac = Matrix::zeros(self.num_residuals(), n);
+        for (i, block) in blocks.chunks(size).enumerate() {
+            for (c, values) in block.chunks(rows.max(1)).enumerate() {
+                jac.column_mut(c).rows_mut(i * rows, rows).copy_from_slice(values);
+            }
         }
         Ok(jac)
+    }
+}
+
+impl Jacobian for CalibrationProblem {
+    /// The calibration Jacobian, one block of rows per measurement, computed in parallel
+    /// when it has at least [`PARALLEL_JACOBIAN`] entries.
+    fn jacobian(&self, x: &Vector) -> Result<Matrix, ProblemError> {
+        let parallel = self.num_residuals() * self.layout.len() >= PARALLEL_JACOBIAN;
+        self.jacobian_with(x, parallel)
     }
 }
 
@@ -474,17 +541,54 @@ impl Blocks for CalibrationProblem {
     }
 }
 
-fn set3(jac: &mut Matrix, row: usize, column: usize, v: &Vector3<f64>) {
-    jac[(row, column)] = v.x;
-    jac[(row + 1, column)] = v.y;
-    jac[(row + 2, column)] = v.z;
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::builtin;
     use crate::simulate::{simulate, Noise, SimulationSpec};
+
+    /// The parallel Jacobian is the sequential one, bit for bit, for every kind of
+    /// measurement, and agrees with central differences of the residuals.
+    #[test]
+    fn parallel_jacobian_is_bitwise_the_sequential_one() {
+        let robot = builtin::arm6();
+        for kind in [
+            MeasurementKind::Position,
+            MeasurementKind::Pose,
+            MeasurementKind::ThreePoint,
+            MeasurementKind::Distance,
+        ] {
+            let spec = SimulationSpec {
+                kind,
+                poses: 40,
+                validation_poses: 0,
+                error_sigma: 0.003,
+                base_errors: true,
+                noise: Noise::default(),
+                seed: 5,
+            };
+            let data = simulate(&robot, None, &spec).expect("simulates").data;
+            let layout = ParameterLayout::new(6, true, &[]).expect("layout");
+            let problem =
+                CalibrationProblem::new(robot.clone(), layout, data, Weights::default()).expect("problem");
+            let x = Vector::from_fn(problem.num_params(), |i, _| 1e-3 * (i as f64 - 20.0));
+            let sequential = problem.jacobian_with(&x, false).expect("evaluates");
+            let parallel = problem.jacobian_with(&x, true).expect("evaluates");
+            assert_eq!(sequential.as_slice(), parallel.as_slice(), "{kind:?}");
+            assert!(sequential.amax() > 0.0);
+            let h = 1e-6;
+            for c in [0, 7, 20, 41] {
+                let mut up = x.clone();
+                let mut down = x.clone();
+                up[c] += h;
+                down[c] -= h;
+                let fd = (problem.residuals(&up).expect("evaluates")
+                    - problem.residuals(&down).expect("evaluates"))
+                    / (2.0 * h);
+                assert!((fd - sequential.column(c)).amax() < 1e-6, "{kind:?} column {c}");
+            }
+        }
+    }
 
     /// The cached joint motions follow the measurements through `restrict`: a
     /// restricted problem's residuals are the full problem's rows of those blocks.

@@ -72,7 +72,7 @@
 //! where R_pry(θ) of Eq. 4.22 differs from the inverted matrix (model's or measured)
 //! by more than [`INVERSION_MISMATCH`] (Frobenius).
 
-use crate::calibration::CalibrationProblem;
+use crate::calibration::{CalibrationProblem, Sensitivity};
 use crate::kinematics::{Chain, LinkFrame, Pose};
 use crate::measurement::Observation;
 use crate::rotation::{
@@ -161,21 +161,6 @@ struct Row<'a> {
     q: &'a [f64],
     measured: Measured<'a>,
     offset: usize,
-}
-
-/// The effect of one free parameter on the chain: a point P after it moves by
-/// `translation + rotation × (P − pivot)`, the tip turns by `rotation`.
-#[derive(Debug, Clone, Copy)]
-struct Sensitivity {
-    translation: Vector3<f64>,
-    rotation: Vector3<f64>,
-    pivot: Vector3<f64>,
-}
-
-impl Sensitivity {
-    fn point(&self, p: &Vector3<f64>) -> Vector3<f64> {
-        self.translation + self.rotation.cross(&(p - self.pivot))
-    }
 }
 
 /// The linearised model of thesis ch. 4 for a [`CalibrationProblem`]: the chain's
@@ -274,32 +259,24 @@ impl<'a> RobotLinearModel<'a> {
         out.clear();
         for slot in &self.slots {
             let c = slot.component;
-            let mut s = Sensitivity {
-                translation: Vector3::zeros(),
-                rotation: Vector3::zeros(),
-                pivot: Vector3::zeros(),
-            };
-            match slot.group {
-                Group::Base if c < 3 => s.translation[c] = 1.0,
+            out.push(match slot.group {
+                Group::Base if c < 3 => Sensitivity::translation(Vector3::ith(c, 1.0)),
                 Group::Base => {
                     let axes = self.rotation_axes(
                         &Matrix3::identity(),
                         &self.chain.base_rotation,
                         &self.chain.base_pry,
                     );
-                    s.rotation = axes.column(c - 3).into();
-                    s.pivot = self.chain.base_position;
+                    Sensitivity::rotation(axes.column(c - 3).into(), self.chain.base_position)
                 }
-                Group::Link(j) if c < 3 => s.translation = frames[j].rotation.column(c).into(),
+                Group::Link(j) if c < 3 => Sensitivity::translation(frames[j].rotation.column(c).into()),
                 Group::Link(j) => {
                     let link = &self.chain.links[j];
                     let axes =
                         self.rotation_axes(&frames[j].parent_rotation, &link.static_rotation, &link.pry);
-                    s.rotation = axes.column(c - 3).into();
-                    s.pivot = frames[j].origin;
+                    Sensitivity::rotation(axes.column(c - 3).into(), frames[j].origin)
                 }
-            }
-            out.push(s);
+            });
         }
         tip
     }
