@@ -29,17 +29,33 @@ use std::hint::black_box;
 /// The Jacobian at the nominal model of a chain of `modules` from `poses` poses.
 fn jacobian(modules: usize, poses: usize) -> Matrix {
     let problem = chain_problem(modules, poses);
-    problem.jacobian(&Vector::zeros(problem.num_params())).expect("evaluates")
+    problem
+        .jacobian(&Vector::zeros(problem.num_params()))
+        .expect("evaluates")
 }
 
 fn decomposition(c: &mut Criterion) {
     let mut group = c.benchmark_group("decomposition");
     group.sample_size(10).sampling_mode(SamplingMode::Flat);
-    for (modules, poses) in [(3, 50), (3, 500), (12, 50), (12, 500), (48, 50), (48, 500), (200, 500)] {
+    for (modules, poses) in [
+        (3, 50),
+        (3, 500),
+        (12, 50),
+        (12, 500),
+        (48, 50),
+        (48, 500),
+        (200, 500),
+    ] {
         let j = jacobian(modules, poses);
         let size = format!("{}x{}", j.ncols(), j.nrows());
         group.bench_with_input(BenchmarkId::new("faer qr + svd of R", &size), &j, |b, j| {
-            b.iter(|| black_box(Decomposition::of(j, DEFAULT_RANK_TOLERANCE).expect("finite").rank()))
+            b.iter(|| {
+                black_box(
+                    Decomposition::of(j, DEFAULT_RANK_TOLERANCE)
+                        .expect("finite")
+                        .rank(),
+                )
+            })
         });
         if j.ncols() <= 72 {
             group.bench_with_input(BenchmarkId::new("jacobi", &size), &j, |b, j| {
