@@ -1,13 +1,15 @@
-//! Dense linear algebra that nalgebra does not do accurately enough for calibration
-//! Jacobians, which are rank-deficient or nearly so (many of a modular robot's 6n
-//! error parameters cannot be told apart from tip data).
+//! Dense linear algebra for calibration Jacobians: tall (m ≫ n), rank-deficient or
+//! nearly so (many of a modular robot's 6n error parameters cannot be told apart from
+//! tip data).
 //!
+//! - [`Decomposition`]: the one factorisation of a Jacobian that every consumer shares
+//!   (column scaling, Householder QR by faer, SVD of the n×n factor R): rank, singular
+//!   values, identifiable subspace, covariance, least-squares solutions.
 //! - [`svd`]: the singular value decomposition by one-sided Jacobi (Hestenes 1958),
-//!   accurate where nalgebra's bidiagonal SVD is not (nalgebra issue #1172).
-//! - [`pivoted_qr`]: Householder QR with column pivoting by the largest remaining
-//!   column norm (Businger & Golub 1965), to pick a well-conditioned subset of
-//!   columns. nalgebra's `ColPivQR` pivots on the largest *entry* of the remaining
-//!   block instead, which does not order the columns by how much they add.
+//!   accurate where nalgebra's bidiagonal SVD is not (nalgebra issue #1172); the
+//!   linear method's pseudo-inverse uses it.
+//!
+//! Why faer, with numbers: docs/performance.md.
 
 use crate::problem::{Matrix, Vector};
 use faer::dyn_stack::{MemBuffer, MemStack};
