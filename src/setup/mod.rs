@@ -267,8 +267,9 @@ pub fn prepare_problem(
     };
     let problem = match unseen {
         Unseen::Fix => {
-            let positions = unseen::unseen_positions(&problem).map_err(CliError::Usage)?;
-            let labels: Vec<String> = positions.iter().map(|&k| problem.layout().label(k)).collect();
+            let unseen = unseen::unseen_parameters(&problem).map_err(CliError::Usage)?;
+            let positions: Vec<usize> = unseen.iter().map(|u| u.position).collect();
+            let labels: Vec<String> = unseen.into_iter().map(|u| u.label).collect();
             if !labels.is_empty() {
                 setup.notes.push(unseen::fixed_note(&labels));
             }
@@ -277,8 +278,8 @@ pub fn prepare_problem(
         }
         Unseen::Free => {
             // Only a warning here: a failed analysis (non-finite Jacobian) is the solver's to report.
-            if let Ok(positions) = unseen::unseen_positions(&problem) {
-                let labels: Vec<String> = positions.iter().map(|&k| problem.layout().label(k)).collect();
+            if let Ok(unseen) = unseen::unseen_parameters(&problem) {
+                let labels: Vec<String> = unseen.into_iter().map(|u| u.label).collect();
                 if !labels.is_empty() {
                     setup.notes.push(unseen::free_note(&labels));
                 }

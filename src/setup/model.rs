@@ -185,7 +185,7 @@ pub fn tool_module(robot: &Robot) -> Option<usize> {
 
 /// Components (0..6, Δg order) of a module's zero offsets: `ds` for a joint whose
 /// first variable is an angle about z, `dz` for a slide along z.
-fn zero_offset_components(joint: JointType) -> &'static [usize] {
+pub fn zero_offset_components(joint: JointType) -> &'static [usize] {
     match joint {
         JointType::Revolute | JointType::Universal | JointType::Spherical => &[5],
         JointType::Prismatic => &[2],

@@ -1,29 +1,85 @@
 //! The free parameters the data cannot see, and the problem with them held fixed.
 
+use super::model::{tool_module, zero_offset_components};
 use mrrcal_problems::calibration::CalibrationProblem;
 use mrrcal_problems::params::ParameterLayout;
-use mrrcal_solvers::identifiability::{select_identifiable, DEFAULT_RANK_TOLERANCE};
+use mrrcal_problems::robot::Robot;
+use mrrcal_solvers::identifiability::{select_identifiable, DropReason, DEFAULT_RANK_TOLERANCE};
 use mrrcal_solvers::problem::{Jacobian, Vector};
 
-/// The positions (in the problem's vector) of the free parameters the data cannot
-/// see: the identifiability analysis of the Jacobian at x = 0 (`select_identifiable`,
-/// rank tolerance [`DEFAULT_RANK_TOLERANCE`]) keeps a subset of columns of full
-/// numerical rank; these are the others (each is, as far as the data can tell, a
-/// combination of the kept ones).
-pub fn unseen_positions(problem: &CalibrationProblem) -> Result<Vec<usize>, String> {
-    let x0 = Vector::zeros(problem.layout().len());
+/// A free parameter the data cannot see, and why.
+#[derive(Debug, Clone, PartialEq)]
+pub struct UnseenParameter {
+    /// Its position in the problem's vector.
+    pub position: usize,
+    /// How outputs name it, with why: `m1.ds (redundant with base.yaw)`,
+    /// `m3.ds (invisible)`.
+    pub label: String,
+}
+
+/// The preference class of full parameter index `index` of `robot` (lower is kept
+/// first when parameters are redundant, docs/model.md): the frame and the tool, then
+/// joint zero offsets, then link lengths, then the other angles — so that the result
+/// stays interpretable and exportable as joint offsets where possible.
+fn preference(robot: &Robot, index: usize) -> usize {
+    if index < 6 {
+        return 0;
+    }
+    let (module, component) = ((index - 6) / 6, (index - 6) % 6);
+    if Some(module) == tool_module(robot) {
+        0
+    } else if zero_offset_components(robot.modules[module].joint).contains(&component) {
+        1
+    } else if component < 3 {
+        2
+    } else {
+        3
+    }
+}
+
+/// The free parameters of `problem` the data cannot see: the identifiability analysis
+/// of the Jacobian at x = 0 (QR with column pivoting of the column-scaled J in
+/// preference order, rank tolerance [`DEFAULT_RANK_TOLERANCE`], `select_identifiable`)
+/// keeps a subset of full numerical rank; these are the others, each invisible (no
+/// measured quantity changes with it) or redundant with kept ones.
+pub fn unseen_parameters(problem: &CalibrationProblem) -> Result<Vec<UnseenParameter>, String> {
+    let layout = problem.layout();
+    let x0 = Vector::zeros(layout.len());
     let jacobian = problem
         .jacobian(&x0)
         .map_err(|e| format!("identifiability analysis: {e}"))?;
-    let kept = select_identifiable(&jacobian, DEFAULT_RANK_TOLERANCE);
-    if kept.is_empty() {
+    let priority: Vec<usize> = layout
+        .free_indices()
+        .iter()
+        .map(|&i| preference(problem.robot(), i))
+        .collect();
+    let selection =
+        select_identifiable(&jacobian, DEFAULT_RANK_TOLERANCE, Some(&priority)).ok_or_else(|| {
+            format!(
+                "{}: the Jacobian at the start is not finite",
+                problem.dataset().name
+            )
+        })?;
+    if selection.kept.is_empty() {
         return Err(format!(
             "{}: the data cannot see any of the free parameters",
             problem.dataset().name
         ));
     }
-    Ok((0..problem.layout().len())
-        .filter(|k| !kept.contains(k))
+    let name = |k: usize| layout.label(k);
+    Ok(selection
+        .dropped
+        .iter()
+        .map(|d| UnseenParameter {
+            position: d.column,
+            label: match &d.reason {
+                DropReason::Invisible => format!("{} (invisible)", name(d.column)),
+                DropReason::RedundantWith(terms) => {
+                    let with: Vec<String> = terms.iter().map(|(k, _)| name(*k)).collect();
+                    format!("{} (redundant with {})", name(d.column), with.join(", "))
+                }
+            },
+        })
         .collect())
 }
 
@@ -48,8 +104,8 @@ pub fn without(problem: &CalibrationProblem, positions: &[usize]) -> Result<Cali
 /// The note for parameters fixed because the data cannot see them.
 pub fn fixed_note(labels: &[String]) -> String {
     format!(
-        "fixed {} parameters the data cannot see (identifiability analysis of the Jacobian at the start, rank \
-         tolerance {DEFAULT_RANK_TOLERANCE:e}): {}",
+        "fixed {} parameters the data cannot see (identifiability analysis of the Jacobian at the start in \
+         preference order frame and tool, joint offsets, lengths, angles; rank tolerance {DEFAULT_RANK_TOLERANCE:e}): {}",
         labels.len(),
         labels.join(", ")
     )
