@@ -5,7 +5,8 @@ use crate::setup::SetupRecord;
 use mrrcal_problems::accuracy::{accuracy, Accuracy};
 use mrrcal_problems::calibration::CalibrationProblem;
 use mrrcal_problems::measurement::Dataset;
-use mrrcal_problems::robot::{CalibrationInfo, Robot};
+use mrrcal_problems::robot::{Base, CalibrationInfo, FrameTransform, Robot};
+use mrrcal_problems::rotation::{pry_from_matrix, pry_matrix, PryInverse};
 use mrrcal_solvers::error::SolverError;
 use mrrcal_solvers::options::OptionMap;
 use mrrcal_solvers::problem::Vector;
@@ -155,11 +156,32 @@ pub fn calibrate_measured(
     })
 }
 
-/// The calibrated robot of a run: corrections applied to body/pry/base, and a
-/// `[calibration]` table (SPEC §2).
-pub fn calibrated_robot(problem: &CalibrationProblem, run: &CalibrationRun, date: String) -> Robot {
+/// The calibrated robot of a run: corrections applied to body/pry (and the base, when
+/// the measurement frame was known), and a `[calibration]` table (docs/robot-toml.md).
+///
+/// With an unknown measurement frame (`robot_base` is the robot file's base) the
+/// identified base pose is no part of the robot: the robot keeps `robot_base`, and
+/// `[calibration] frame` holds the measured transform X from the robot's base frame
+/// to the measurement frame, R₀' = R_X R₀ and p₀' = R_X p₀ + t_X, so
+/// R_X = R₀' R₀ᵀ, t_X = p₀' − R_X p₀.
+pub fn calibrated_robot(
+    problem: &CalibrationProblem,
+    run: &CalibrationRun,
+    date: String,
+    robot_base: Option<&Base>,
+) -> Robot {
     let x = Vector::from_column_slice(&run.record.parameters);
     let mut robot = problem.corrected_robot(&x);
+    let frame = robot_base.map(|nominal| {
+        let measured = pry_matrix(&robot.base.orientation);
+        let r = measured * pry_matrix(&nominal.orientation).transpose();
+        let transform = FrameTransform {
+            position: robot.base.position - r * nominal.position,
+            orientation: pry_from_matrix(&r, PryInverse::Atan2PositiveRoot),
+        };
+        robot.base = nominal.clone();
+        transform
+    });
     let mut statistics = std::collections::BTreeMap::new();
     let mut put = |name: &str, v: Option<f64>| {
         if let Some(v) = v {
@@ -178,6 +200,13 @@ pub fn calibrated_robot(problem: &CalibrationProblem, run: &CalibrationRun, date
     }
     put("initial_cost", Some(run.record.initial_cost));
     put("final_cost", Some(run.record.final_cost));
+    for (name, se) in run.record.parameter_names.iter().zip(
+        run.uncertainty
+            .iter()
+            .flat_map(|u| u.standard_errors.iter().map(|(_, s)| *s)),
+    ) {
+        put(&format!("standard_error.{name}"), Some(se));
+    }
     robot.calibration = Some(CalibrationInfo {
         solver: run.record.solver.clone(),
         identified: run
@@ -191,7 +220,7 @@ pub fn calibrated_robot(problem: &CalibrationProblem, run: &CalibrationRun, date
         date,
         dataset: problem.dataset().name.clone(),
         version: VERSION.to_string(),
-        frame: None,
+        frame,
     });
     robot
 }

@@ -9,7 +9,7 @@ use crate::output::Outputs;
 use crate::report::console::{self, NoiseFloor};
 use crate::report::residuals;
 use crate::setup::validation::parse_fraction;
-use crate::setup::{prepare, Holdout, Inputs, ModelSpec, Prepared, RobotSource};
+use crate::setup::{prepare, Holdout, Inputs, Knowledge, ModelSpec, Prepared, RobotSource};
 use clap::Args;
 use mrrcal_problems::accuracy::accuracy;
 use mrrcal_problems::io::robot_toml;
@@ -196,7 +196,8 @@ pub fn run(args: &CalibrateArgs) -> Result<(), CliError> {
             args.out.display()
         )));
     }
-    let mut calibrated = calibrated_robot(problem, &run, crate::output::today()?);
+    let robot_base = (spec.frame == Knowledge::Unknown).then_some(&prepared.nominal.base);
+    let mut calibrated = calibrated_robot(problem, &run, crate::output::today()?, robot_base);
     if let Some(info) = calibrated.calibration.as_mut() {
         info.statistics
             .extend(prepared.setup.diagnostics.iter().map(|(k, v)| (k.clone(), *v)));

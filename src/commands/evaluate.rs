@@ -11,6 +11,8 @@ use crate::output::Outputs;
 use crate::setup::{prepare, Inputs, Knowledge, ModelPreset, SetupRecord};
 use clap::Args;
 use mrrcal_problems::accuracy::{accuracy, Accuracy};
+use mrrcal_problems::registration::apply_world;
+use mrrcal_problems::rotation::pry_matrix;
 use mrrcal_solvers::options::OptionMap;
 use mrrcal_solvers::problem::Vector;
 use mrrcal_solvers::record::RunRecord;
@@ -136,7 +138,12 @@ pub fn run(args: &EvaluateArgs) -> Result<(), CliError> {
             registration: Some(run.record),
         }
     } else {
-        let robot = inputs.robot.load()?;
+        let mut robot = inputs.robot.load()?;
+        // A calibration in an unknown frame keeps the frame it measured apart from
+        // the robot; with --frame known that frame is the one to use.
+        if let Some(f) = robot.calibration.as_ref().and_then(|c| c.frame) {
+            robot = apply_world(&robot, &(pry_matrix(&f.orientation), f.position));
+        }
         let data = crate::inputs::load_dataset(&args.data, &robot, &inputs.columns)?.dataset;
         let accuracy = accuracy(&robot, &data);
         Evaluation {
