@@ -200,7 +200,16 @@ fn reconfigured_mrr1_calibrates_with_lm_and_ga() {
         )
     };
     let (before, lm) = calibrate("lm", &[]);
-    let thesis_box = ["--opt", "lower=-0.005", "--opt", "upper=0.005"];
+    // The thesis's box, on all 18 parameters as in §7.3 (held to the seen ones, their
+    // values absorb the unseen ones' and may leave the box).
+    let thesis_box = [
+        "--opt",
+        "lower=-0.005",
+        "--opt",
+        "upper=0.005",
+        "--unseen",
+        "free",
+    ];
     let (_, ga) = calibrate("ga", &[&["--opt", "generations=400"][..], &thesis_box].concat());
     eprintln!("validation RMS position: nominal {before:.3e}, lm {lm:.3e}, ga {ga:.3e} m");
     assert!(lm < 3e-5, "{lm}");

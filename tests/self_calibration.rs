@@ -158,7 +158,11 @@ fn the_base_pose_is_invisible_to_distances() {
         "base.roll",
         "base.yaw",
     ] {
-        assert!(fixed.iter().any(|f| f == name), "{name} not detected: {fixed:?}");
+        // Labels carry the reason: `base.x (invisible)`.
+        assert!(
+            fixed.iter().any(|f| f == &format!("{name} (invisible)")),
+            "{name} not detected: {fixed:?}"
+        );
     }
 }
 

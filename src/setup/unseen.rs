@@ -1,6 +1,6 @@
 //! The free parameters the data cannot see, and the problem with them held fixed.
 
-use super::model::{tool_module, zero_offset_components};
+use super::model::tool_module;
 use mrrcal_problems::calibration::CalibrationProblem;
 use mrrcal_problems::params::ParameterLayout;
 use mrrcal_problems::robot::Robot;
@@ -18,22 +18,22 @@ pub struct UnseenParameter {
 }
 
 /// The preference class of full parameter index `index` of `robot` (lower is kept
-/// first when parameters are redundant, docs/model.md): the frame and the tool, then
-/// joint zero offsets, then link lengths, then the other angles — so that the result
-/// stays interpretable and exportable as joint offsets where possible.
+/// first when parameters are redundant, docs/model.md): the frame and the tool first
+/// — their redundancy with the first and last modules is exact (rigid transforms
+/// compose), so the modules keep only what the frame and tool cannot absorb — then
+/// every module parameter alike, chosen by the column-pivoted QR's largest norm.
+/// Preferring joint offsets among module parameters was tried and measured worse: on
+/// arm6 distance data it left the fit 5× above the noise floor (0.083 against
+/// 0.018 mm on validation), because a redundancy at the nominal geometry is first
+/// order only, and the better-conditioned choice absorbs the second-order remainder.
 fn preference(robot: &Robot, index: usize) -> usize {
     if index < 6 {
         return 0;
     }
-    let (module, component) = ((index - 6) / 6, (index - 6) % 6);
-    if Some(module) == tool_module(robot) {
+    if Some((index - 6) / 6) == tool_module(robot) {
         0
-    } else if zero_offset_components(robot.modules[module].joint).contains(&component) {
-        1
-    } else if component < 3 {
-        2
     } else {
-        3
+        1
     }
 }
 
@@ -105,7 +105,7 @@ pub fn without(problem: &CalibrationProblem, positions: &[usize]) -> Result<Cali
 pub fn fixed_note(labels: &[String]) -> String {
     format!(
         "fixed {} parameters the data cannot see (identifiability analysis of the Jacobian at the start in \
-         preference order frame and tool, joint offsets, lengths, angles; rank tolerance {DEFAULT_RANK_TOLERANCE:e}): {}",
+         preference order frame and tool, then the best-seen module parameters; rank tolerance {DEFAULT_RANK_TOLERANCE:e}): {}",
         labels.len(),
         labels.join(", ")
     )
