@@ -49,7 +49,7 @@ pub struct CompareArgs {
     #[arg(long, requires = "data")]
     pub truth: Option<String>,
     /// Solver entries, comma-separated, each NAME[:opt=v[:opt=v]] (e.g. linear:category=1);
-    /// default: the study's list (linear,lm,nelder-mead,ga,ga-lm,qp,pso).
+    /// default: the study's list (linear,lm,nelder-mead,ga,ga-lm,qp,pso,cmaes).
     #[arg(long, value_delimiter = ',')]
     pub solvers: Option<Vec<String>>,
     /// Option for every entry of a back end, SOLVER.NAME=VALUE (repeatable), e.g. ga.generations=30.
@@ -452,13 +452,24 @@ pub fn run(args: &CompareArgs) -> Result<(), CliError> {
         .map(|s| s.to_string_lossy().into_owned())
         .ok_or_else(|| CliError::Output(format!("--out {}: not a file path", args.out.display())))?;
     let dir = report_dir(&args.out);
-    if !dir.is_dir() {
-        return Err(CliError::Output(format!(
-            "cannot write {}: directory {} does not exist",
-            args.out.display(),
-            dir.display()
-        )));
+    // Inputs and the report are declared before the study runs, so that a report over
+    // an input, or a directory that cannot be written, is refused before any work
+    // (the directory is made when missing).
+    let mut outputs = Outputs::new();
+    for input in [
+        &args.robot.robot,
+        &args.robot.urdf,
+        &args.data,
+        &args.validation,
+        &args.truth,
+    ]
+    .into_iter()
+    .flatten()
+    {
+        outputs.input(input);
     }
+    outputs.output(&args.out);
+    outputs.check()?;
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()
@@ -498,19 +509,6 @@ pub fn run(args: &CompareArgs) -> Result<(), CliError> {
         stem: &stem,
         history: args.history,
     };
-    let mut outputs = Outputs::new();
-    for input in [
-        &args.robot.robot,
-        &args.robot.urdf,
-        &args.data,
-        &args.validation,
-        &args.truth,
-    ]
-    .into_iter()
-    .flatten()
-    {
-        outputs.input(input);
-    }
     outputs.add(&args.out, report.markdown());
     let side = report.side_files().map_err(CliError::Output)?;
     let names: Vec<String> = side.iter().map(|(n, _)| n.clone()).collect();

@@ -64,7 +64,7 @@ pub const BUILTIN_STUDIES: &[&str] = &["mrr1", "mrr1-position", "mrr1-hard", "mr
 pub const VALIDATION_POSES: usize = 50;
 
 /// Back ends in the default `--solvers` list.
-pub const DEFAULT_SOLVERS: &[&str] = &["linear", "lm", "nelder-mead", "ga", "ga-lm", "qp", "pso"];
+pub const DEFAULT_SOLVERS: &[&str] = &["linear", "lm", "nelder-mead", "ga", "ga-lm", "qp", "pso", "cmaes"];
 
 /// How a simulated study's instances are drawn.
 #[derive(Debug, Clone, PartialEq)]
@@ -230,6 +230,7 @@ pub fn default_bounds(scale: f64) -> Vec<DefaultOption> {
         ("qp", "lower", "upper"),
         ("ga-lm", "ga.lower", "ga.upper"),
         ("pso", "lower", "upper"),
+        ("cmaes", "lower", "upper"),
     ] {
         for (name, value) in [(lower, -bound), (upper, bound)] {
             out.push(DefaultOption {
