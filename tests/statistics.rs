@@ -147,3 +147,78 @@ fn residuals_flag_exactly_the_corrupted_rows() {
         .collect();
     assert_eq!(flagged, corrupted);
 }
+
+/// `--weight-column`: each row's σ weighs its position rows (w₁ = 1/σ). Three rows with
+/// 20 mm gross errors and a σ of 100 mm barely count, and the fit reaches the noise
+/// floor on validation; with equal σ they spoil it.
+#[test]
+fn per_row_sigma_weighs_each_measurement() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = |name: &str| dir.path().join(name).to_str().unwrap().to_string();
+    ok(mrrcal(&[
+        "simulate",
+        "--robot",
+        "arm6",
+        "--kind",
+        "position",
+        "--poses",
+        "60",
+        "--noise-pos",
+        "1e-5",
+        "--seed",
+        "5",
+        "--out",
+        &d("sim"),
+    ]));
+    let text = std::fs::read_to_string(d("sim/data.csv")).unwrap();
+    let mut lines: Vec<String> = Vec::new();
+    for (i, line) in text.lines().enumerate() {
+        let mut fields: Vec<String> = line.split(',').map(String::from).collect();
+        let bad = [6usize, 18, 41].contains(&(i + 1));
+        if i == 0 {
+            fields.push("sigma_mm".into());
+        } else {
+            if bad {
+                let x: f64 = fields[6].parse().unwrap();
+                fields[6] = format!("{}", x + 0.02);
+            }
+            fields.push(if bad { "100" } else { "0.01" }.into());
+        }
+        lines.push(fields.join(","));
+    }
+    std::fs::write(d("weighted.csv"), lines.join("\n") + "\n").unwrap();
+    let (data, validation) = (d("weighted.csv"), d("sim/validation.csv"));
+    let validation_after = |extra: &[&str], name: &str| {
+        let (record, out) = (d(&format!("{name}.json")), d(&format!("{name}.toml")));
+        let mut args = vec![
+            "calibrate",
+            "--robot",
+            "arm6",
+            "--frame",
+            "known",
+            "--data",
+            &data,
+            "--validation",
+            &validation,
+            "--out",
+            &out,
+            "--json",
+            &record,
+        ];
+        args.extend_from_slice(extra);
+        ok(mrrcal(&args));
+        common::json(&record)["validation"]["after"]["rms_position"]
+            .as_f64()
+            .unwrap()
+    };
+    let weighted = validation_after(
+        &["--weight-column", "sigma_mm", "--weight-unit", "mm"],
+        "weighted",
+    );
+    let plain = validation_after(&[], "plain");
+    assert!(weighted < 5e-5, "weighted fit: {weighted:e} m");
+    assert!(
+        plain > 10.0 * weighted,
+        "plain {plain:e} vs weighted {weighted:e}"
+    );
+}

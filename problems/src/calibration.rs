@@ -283,6 +283,12 @@ impl CalibrationProblem {
             .unwrap_or([Vector3::zeros(); 3])
     }
 
+    /// The weight of measurement m's position rows: 1/σ of its row when the file gave
+    /// one (`--weight-column`, in metres), else w₁ (Eq. 5.4).
+    fn position_weight(&self, m: &Measurement) -> f64 {
+        m.sigma.map_or(self.weights.position, |sigma| 1.0 / sigma)
+    }
+
     /// Residual rows of one measurement, written into `out`.
     fn measurement_residual(
         &self,
@@ -291,7 +297,7 @@ impl CalibrationProblem {
         motions: &MeasurementMotions,
         out: &mut [f64],
     ) {
-        let w1 = self.weights.position;
+        let w1 = self.position_weight(m);
         let w2 = self.weights.orientation;
         let tip = chain.tip_with_motions(&motions.a);
         match &m.observation {
@@ -402,7 +408,7 @@ impl CalibrationProblem {
         scratch: &mut Scratch,
         block: &mut [f64],
     ) {
-        let w1 = self.weights.position;
+        let w1 = self.position_weight(m);
         let w2 = self.weights.orientation;
         let rows = self.rows_per_measurement;
         let mut set3 = |row: usize, column: usize, v: &Vector3<f64>| {
@@ -494,11 +500,11 @@ impl Merit for CalibrationProblem {
     fn merit(&self, x: &Vector) -> Result<f64, ProblemError> {
         self.check(x)?;
         let chain = self.chain(x);
-        let w1 = self.weights.position;
         let w2 = self.weights.orientation;
         let target = self.target();
         let mut total = 0.0;
         for (m, motions) in self.dataset.measurements.iter().zip(&self.motions) {
+            let w1 = self.position_weight(m);
             let tip = chain.tip_with_motions(&motions.a);
             total += match &m.observation {
                 Observation::Position(p) => w1 * (tip.position - p).norm(),

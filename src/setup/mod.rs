@@ -134,16 +134,26 @@ pub fn prepare(inputs: &Inputs, spec: &ModelSpec) -> Result<Prepared, CliError> 
     };
     let mut read_notes = robot_notes;
     let mut assumed = Vec::new();
-    let mut read = |path: &str| -> Result<Dataset, CliError> {
-        let result = load_dataset(path, &robot, &inputs.columns)?;
+    // Weights matter to the fit only: validation files are read without the weight column.
+    let unweighted = ReadOptions {
+        weight_column: None,
+        weight_unit: None,
+        ..inputs.columns.clone()
+    };
+    let mut read = |path: &str, options: &ReadOptions| -> Result<Dataset, CliError> {
+        let result = load_dataset(path, &robot, options)?;
         read_notes.extend(result.notes.into_iter().map(|n| format!("{path}: {n}")));
         if assumed.is_empty() {
             assumed = result.assumed;
         }
         Ok(result.dataset)
     };
-    let data = read(&inputs.data)?;
-    let validation = inputs.validation.as_deref().map(&mut read).transpose()?;
+    let data = read(&inputs.data, &inputs.columns)?;
+    let validation = inputs
+        .validation
+        .as_deref()
+        .map(|v| read(v, &unweighted))
+        .transpose()?;
     let (data, validation) = match (inputs.holdout, validation) {
         (Some(_), Some(_)) => {
             return Err(CliError::Usage(
