@@ -155,7 +155,7 @@ fn mrr1_report_has_every_section_and_lm_qp_ga_lm_succeed() {
         assert!(md.contains(needle), "report lacks {needle}:\n{md}");
     }
     let rows = runs(&dir.path().join("mrr1-runs.csv"));
-    assert_eq!(rows.len(), 3 * 7);
+    assert_eq!(rows.len(), 3 * 8);
     for solver in ["lm", "qp", "ga-lm", "linear"] {
         assert_eq!(successes(&rows, solver), (3, 3), "{solver}");
     }

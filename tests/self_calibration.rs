@@ -10,9 +10,15 @@ use common::{json, mrrcal, ok};
 use std::path::Path;
 
 /// The parameter names of the "fixed N parameters the data cannot see: a, b, …" note.
-fn fixed_names(note: &str) -> Vec<String> {
-    let list = note.rsplit_once("): ").expect("a list of names").1;
-    list.split(", ").map(|s| s.trim().to_string()).collect()
+/// The parameters the setup fixed, by name (the record's labels carry the reason:
+/// `m1.dz (invisible)`, `m2.dy (redundant with m2.ds)`).
+fn fixed_names(o: &Outcome) -> Vec<String> {
+    o.record["setup"]["fixed_unseen"]
+        .as_array()
+        .expect("the record lists the fixed parameters")
+        .iter()
+        .map(|l| l.as_str().unwrap().split(" (").next().unwrap().to_string())
+        .collect()
 }
 
 struct Outcome {
@@ -98,7 +104,7 @@ fn check(o: &Outcome, free: usize) -> Vec<String> {
     assert!(before > 1e-3, "millimetres before: {before}");
     assert!(after < 3e-5, "noise level (σ = 1e-5 m) after: {after}");
     let note = unseen_note(o);
-    let fixed = fixed_names(&note);
+    let fixed = fixed_names(o);
     eprintln!("{note}");
     // Said on stdout, counted right, and neither identified nor written as identified.
     assert!(
@@ -158,11 +164,7 @@ fn the_base_pose_is_invisible_to_distances() {
         "base.roll",
         "base.yaw",
     ] {
-        // Labels carry the reason: `base.x (invisible)`.
-        assert!(
-            fixed.iter().any(|f| f == &format!("{name} (invisible)")),
-            "{name} not detected: {fixed:?}"
-        );
+        assert!(fixed.iter().any(|f| f == name), "{name} not detected: {fixed:?}");
     }
 }
 
