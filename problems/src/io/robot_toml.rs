@@ -639,6 +639,8 @@ mod tests {
     }
 
     #[test]
+    // The truncated π and τ literals are the point: they are what URDF files hold.
+    #[allow(clippy::approx_constant)]
     fn limit_degrees_are_whole_when_the_radians_allow() {
         assert_eq!(limit_degrees(std::f64::consts::PI), 180.0);
         assert_eq!(limit_degrees(-2.0 * std::f64::consts::PI), -360.0);

@@ -363,6 +363,8 @@ mod tests {
     }
 
     #[test]
+    // The truncated π and τ literals are the point: they are what URDF files hold.
+    #[allow(clippy::approx_constant)]
     fn limits_written_to_twelve_digits_are_whole_degrees() {
         let limit = |lower: &str, upper: &str| {
             import(
