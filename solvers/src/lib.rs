@@ -17,6 +17,7 @@
 mod argmin_observer;
 pub mod backend;
 pub mod bounds;
+pub mod design;
 pub mod error;
 pub mod evaluation;
 pub mod identifiability;
