@@ -27,6 +27,8 @@ pub enum Command {
     Calibrate(commands::calibrate::CalibrateArgs),
     /// Identifiability of the parameters from a dataset: rank, singular values, κ, O1–O4, null space.
     Analyze(commands::analyze::AnalyzeArgs),
+    /// Choose the postures to measure (optimal design) and predict the accuracy per pose count.
+    Design(commands::design::DesignArgs),
     /// The accuracy of an existing model on new measurements (frame registered again).
     Evaluate(commands::evaluate::EvaluateArgs),
     /// Compare solvers on identical datasets and write a Markdown report with plots.
@@ -123,6 +125,7 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
         Command::Simulate(args) => commands::simulate::run(&args),
         Command::Calibrate(args) => commands::calibrate::run(&args),
         Command::Analyze(args) => commands::analyze::run(&args),
+        Command::Design(args) => commands::design::run(&args),
         Command::Evaluate(args) => commands::evaluate::run(&args),
         Command::Compare(args) => commands::compare::run(&args),
         Command::Solvers(args) => commands::solvers::run(&args),

@@ -3,6 +3,7 @@
 pub mod analyze;
 pub mod calibrate;
 pub mod compare;
+pub mod design;
 pub mod evaluate;
 pub mod fk;
 pub mod show;
