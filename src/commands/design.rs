@@ -59,7 +59,8 @@ pub struct DesignArgs {
     /// Postures to choose.
     #[arg(long, default_value_t = 20)]
     pub poses: usize,
-    /// Criterion: d (log det), a (trace of the inverse), e (smallest eigenvalue).
+    /// Criterion: d (log det), a (trace of the inverse), e (smallest eigenvalue), i (the
+    /// predicted mean square position error on the validation postures).
     #[arg(long, default_value = "d")]
     pub criterion: String,
     /// Random seed (candidates, validation postures, random sets).
@@ -143,6 +144,20 @@ pub fn design_model(
         problem,
         setup,
         candidates,
+    })
+}
+
+/// `model` with the I-criterion weight C = J_val/√N of the validation position rows
+/// `validation` (3 per point): trace(C M⁻¹ Cᵀ) is then the predicted mean square
+/// position error ([`predicted_rms_position`] squared).
+pub fn with_validation_weight(model: DesignModel, validation: &Matrix) -> Result<DesignModel, CliError> {
+    let points = (validation.nrows() / 3).max(1) as f64;
+    Ok(DesignModel {
+        candidates: model
+            .candidates
+            .with_weight(&(validation / points.sqrt()))
+            .map_err(CliError::Usage)?,
+        ..model
     })
 }
 
@@ -287,7 +302,7 @@ pub fn numbers(
 ) -> SetNumbers {
     let m = model.candidates.information(chosen);
     SetNumbers {
-        criterion: criterion.value(&m),
+        criterion: model.candidates.value(criterion, chosen),
         condition: condition_number(&m),
         rms: predicted_rms_position(&m, validation),
     }
@@ -312,7 +327,7 @@ pub fn random_numbers(
     validation: &Matrix,
     rng: &mut ChaCha8Rng,
 ) -> SetNumbers {
-    let worst = if criterion == Criterion::A {
+    let worst = if matches!(criterion, Criterion::A | Criterion::I) {
         f64::INFINITY
     } else {
         f64::NEG_INFINITY
@@ -354,8 +369,12 @@ pub fn run(args: &DesignArgs) -> Result<(), CliError> {
             )))
         }
     };
-    let criterion = Criterion::parse(&args.criterion)
-        .ok_or_else(|| CliError::Usage(format!("--criterion: '{}' is not one of d, a, e", args.criterion)))?;
+    let criterion = Criterion::parse(&args.criterion).ok_or_else(|| {
+        CliError::Usage(format!(
+            "--criterion: '{}' is not one of d, a, e, i",
+            args.criterion
+        ))
+    })?;
     let sigma_pos = match &args.model.sigma_pos {
         Some(s) => parse_length(s, "--sigma-pos")?,
         None => DEFAULT_SIGMA,
@@ -409,6 +428,8 @@ pub fn run(args: &DesignArgs) -> Result<(), CliError> {
     for note in &model.setup.notes {
         crate::outln!("note: {note}");
     }
+    let validation = position_jacobian(&model.problem, &validation_postures)?;
+    let model = with_validation_weight(model, &validation)?;
     let design = model.candidates.design(criterion, poses);
     let chosen: Vec<Vec<f64>> = design
         .chosen
@@ -426,7 +447,6 @@ pub fn run(args: &DesignArgs) -> Result<(), CliError> {
         csv.push('\n');
     }
     outputs.add(&args.out, csv);
-    let validation = position_jacobian(&model.problem, &validation_postures)?;
     let designed = numbers(&model, criterion, &design.chosen, &validation);
     crate::outln!(
         "chose {poses} of {} candidates ({} criterion {}: greedy {}, {} exchange swaps); \
@@ -492,6 +512,7 @@ fn report(
             Criterion::D => "log det M",
             Criterion::A => "trace M⁻¹",
             Criterion::E => "λ_min M",
+            Criterion::I => "predicted mean square position error, m²",
         },
         args.seed
     );

@@ -11,6 +11,12 @@
 //! | D | log det M | log det M |
 //! | A | trace M⁻¹ | −trace M⁻¹ |
 //! | E | λ_min(M) | λ_min(M) |
+//! | I | trace(C M⁻¹ Cᵀ) | −trace(C M⁻¹ Cᵀ) |
+//!
+//! I-optimality (Atkinson, Donev & Tobias 2007, §10.6: the integrated, or average,
+//! prediction variance) takes the rows C of the predictions that matter — e.g. the
+//! tip positions at validation postures, scaled by 1/√N — so that its value is the
+//! predicted mean square error of those predictions ([`Candidates::with_weight`]).
 //!
 //! # Algorithm
 //! - **Greedy forward selection**: start from M₀ = εI (a ridge, so that the first
@@ -19,6 +25,7 @@
 //!   update, matrix determinant lemma and Woodbury identity):
 //!   - D: log det(B + JᵀJ) − log det B = log det(I + WᵀW);
 //!   - A: trace B⁻¹ − trace (B + JᵀJ)⁻¹ = trace(S⁻¹ UᵀU), S = I + WᵀW, U = L⁻ᵀW = B⁻¹Jᵀ;
+//!   - I: trace(S⁻¹ (CU)ᵀ(CU)), the same with the weight W = CᵀC (A is C = I);
 //!   - E: λ_min(B + JᵀJ), by a symmetric eigen-decomposition (p³ per candidate).
 //!
 //!   Each is an mᵢ × mᵢ problem after O(mᵢ p²) triangular solves, so a step over N
@@ -56,6 +63,9 @@ pub enum Criterion {
     A,
     /// E-optimal: maximise λ_min(M) (the worst-determined direction).
     E,
+    /// I-optimal: minimise trace(C M⁻¹ Cᵀ) for the weight rows C
+    /// ([`Candidates::with_weight`]): the mean variance of the predictions C x.
+    I,
 }
 
 impl Criterion {
@@ -65,6 +75,7 @@ impl Criterion {
             "d" => Some(Criterion::D),
             "a" => Some(Criterion::A),
             "e" => Some(Criterion::E),
+            "i" => Some(Criterion::I),
             _ => None,
         }
     }
@@ -75,14 +86,20 @@ impl Criterion {
             Criterion::D => "d",
             Criterion::A => "a",
             Criterion::E => "e",
+            Criterion::I => "i",
         }
     }
 
     /// The criterion's value of an information matrix, as the table in the module doc
-    /// states it (log det M, trace M⁻¹, λ_min M); `None` for D and A when M is not
-    /// positive definite (singular: nothing to compare).
-    pub fn value(self, information: &Matrix) -> Option<f64> {
+    /// states it (log det M, trace M⁻¹, λ_min M, trace(C M⁻¹ Cᵀ)); `None` for D, A and I
+    /// when M is not positive definite (singular: nothing to compare), and for I
+    /// without a `weight` C.
+    pub fn value(self, information: &Matrix, weight: Option<&Matrix>) -> Option<f64> {
         match self {
+            Criterion::I => {
+                let l = Cholesky::new(information.clone())?.unpack();
+                Some(l.solve_lower_triangular(&weight?.transpose())?.norm_squared())
+            }
             Criterion::D => Cholesky::new(information.clone())
                 .map(|c| 2.0 * c.l_dirty().diagonal().iter().map(|d| d.ln()).sum::<f64>()),
             Criterion::A => Cholesky::new(information.clone()).map(|c| c.inverse().trace()),
@@ -93,7 +110,7 @@ impl Criterion {
     /// Whether value `a` is better than value `b` (larger for D and E, smaller for A).
     pub fn better(self, a: f64, b: f64) -> bool {
         match self {
-            Criterion::A => a < b,
+            Criterion::A | Criterion::I => a < b,
             Criterion::D | Criterion::E => a > b,
         }
     }
@@ -113,6 +130,8 @@ pub struct Candidates {
     blocks: Vec<Matrix>,
     params: usize,
     ridge: f64,
+    /// The weight rows C of criterion I, reduced to p × p (R of C = QR).
+    weight: Option<Matrix>,
 }
 
 impl Candidates {
@@ -142,7 +161,30 @@ impl Candidates {
             blocks,
             params,
             ridge,
+            weight: None,
         })
+    }
+
+    /// The weight rows C (any number × p) of criterion I. Only CᵀC matters, so C is
+    /// kept as the p × p factor R of its QR decomposition (RᵀR = CᵀC).
+    pub fn with_weight(mut self, c: &Matrix) -> Result<Self, String> {
+        if c.ncols() != self.params || c.iter().any(|v| !v.is_finite()) {
+            return Err(format!(
+                "the weight rows must be finite with {} columns (given {})",
+                self.params,
+                c.ncols()
+            ));
+        }
+        let rows = c.nrows().max(self.params);
+        let mut padded = Matrix::zeros(rows, self.params);
+        padded.view_mut((0, 0), (c.nrows(), self.params)).copy_from(c);
+        self.weight = Some(padded.qr().r());
+        Ok(self)
+    }
+
+    /// The value of `criterion` for the chosen candidates (no ridge).
+    pub fn value(&self, criterion: Criterion, chosen: &[usize]) -> Option<f64> {
+        criterion.value(&self.information(chosen), self.weight.as_ref())
     }
 
     /// Number of candidates N.
@@ -201,7 +243,7 @@ impl Candidates {
                         m.gemm(1.0, &jt, &self.blocks[j], 1.0);
                         smallest_eigenvalue(&m)
                     }
-                    Criterion::D | Criterion::A => {
+                    Criterion::D | Criterion::A | Criterion::I => {
                         let Some(w) = l.solve_lower_triangular(&jt) else {
                             return f64::NEG_INFINITY;
                         };
@@ -215,9 +257,15 @@ impl Candidates {
                         if criterion == Criterion::D {
                             2.0 * sc.l_dirty().diagonal().iter().map(|d| d.ln()).sum::<f64>()
                         } else {
-                            let Some(u) = l.tr_solve_lower_triangular(&w) else {
+                            let Some(mut u) = l.tr_solve_lower_triangular(&w) else {
                                 return f64::NEG_INFINITY;
                             };
+                            if criterion == Criterion::I {
+                                match &self.weight {
+                                    Some(c) => u = c * u,
+                                    None => return f64::NEG_INFINITY,
+                                }
+                            }
                             (sc.inverse() * u.tr_mul(&u)).trace()
                         }
                     }
@@ -286,8 +334,8 @@ impl Candidates {
         let greedy = self.greedy(criterion, k);
         let (chosen, swaps) = self.exchange(criterion, &greedy);
         Design {
-            greedy_value: criterion.value(&self.information(&greedy)),
-            value: criterion.value(&self.information(&chosen)),
+            greedy_value: self.value(criterion, &greedy),
+            value: self.value(criterion, &chosen),
             greedy,
             chosen,
             swaps,
@@ -340,19 +388,20 @@ mod tests {
     /// Each gain formula equals the criterion's change computed directly.
     #[test]
     fn gains_match_direct_evaluation() {
-        let c = random_candidates(12, 3, 5, 1);
+        let weight = Matrix::from_fn(7, 5, |i, j| ((i * 5 + j) as f64 * 0.37).sin());
+        let c = random_candidates(12, 3, 5, 1).with_weight(&weight).unwrap();
         let base = c.regularised(&[0, 1, 2]);
         let among: Vec<usize> = (3..12).collect();
-        for criterion in [Criterion::D, Criterion::A, Criterion::E] {
+        for criterion in [Criterion::D, Criterion::A, Criterion::E, Criterion::I] {
             let gains = c.gains(criterion, &base, &among);
-            let before = criterion.value(&base).unwrap();
+            let before = criterion.value(&base, Some(&weight)).unwrap();
             for (g, &j) in gains.iter().zip(&among) {
                 let mut m = base.clone();
                 m.gemm_tr(1.0, c.block(j), c.block(j), 1.0);
-                let after = criterion.value(&m).unwrap();
+                let after = criterion.value(&m, Some(&weight)).unwrap();
                 let direct = match criterion {
                     Criterion::D => after - before,
-                    Criterion::A => before - after,
+                    Criterion::A | Criterion::I => before - after,
                     Criterion::E => after,
                 };
                 assert!(
@@ -379,7 +428,7 @@ mod tests {
             for b in a + 1..14 {
                 for e in b + 1..14 {
                     for f in e + 1..14 {
-                        let v = Criterion::D.value(&c.information(&[a, b, e, f])).unwrap();
+                        let v = c.value(Criterion::D, &[a, b, e, f]).unwrap();
                         best = best.max(v);
                         all.push(v);
                     }
@@ -395,7 +444,7 @@ mod tests {
             for j in (0..14).filter(|j| !d.chosen.contains(j)) {
                 let mut s = d.chosen.clone();
                 s[slot] = j;
-                let v = Criterion::D.value(&c.information(&s)).unwrap();
+                let v = c.value(Criterion::D, &s).unwrap();
                 assert!(v <= x + 1e-9 * x.abs().max(1.0));
             }
         }
@@ -405,8 +454,9 @@ mod tests {
     /// result is deterministic.
     #[test]
     fn a_and_e_designs() {
-        let c = random_candidates(30, 3, 6, 3);
-        for criterion in [Criterion::A, Criterion::E] {
+        let weight = Matrix::from_fn(4, 6, |i, j| 1.0 + (i + 2 * j) as f64);
+        let c = random_candidates(30, 3, 6, 3).with_weight(&weight).unwrap();
+        for criterion in [Criterion::A, Criterion::E, Criterion::I] {
             let d = c.design(criterion, 6);
             let (g, x) = (d.greedy_value.unwrap(), d.value.unwrap());
             assert!(
@@ -424,5 +474,8 @@ mod tests {
         assert!(Candidates::new(vec![Matrix::from_element(1, 2, f64::NAN)]).is_err());
         assert_eq!(Criterion::parse("D"), Some(Criterion::D));
         assert_eq!(Criterion::parse("x"), None);
+        let c = random_candidates(3, 2, 2, 1);
+        assert!(c.clone().with_weight(&Matrix::zeros(1, 3)).is_err());
+        assert_eq!(c.value(Criterion::I, &[0, 1]), None, "I without a weight");
     }
 }
