@@ -214,7 +214,7 @@ fn the_command_writes_a_plan_and_a_report() {
         }
     }
     let md = std::fs::read_to_string(&report).unwrap();
-    // K from ⌈25/3⌉ = 9 (arm6 full, frame known: 25 identifiable parameters) to 11.
+    // K from ⌈25/3⌉ = 9 (arm6 full, frame unknown by default: 25 identifiable parameters) to 11.
     assert!(
         md.contains("| 9 |") && md.contains("| 11 |") && !md.contains("| 12 |"),
         "{md}"
