@@ -284,3 +284,52 @@ fn bad_input_is_one_line_naming_file_line_and_column() {
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("--poses: 3"), "{}", stderr(&o));
 }
+
+#[test]
+fn simulate_at_a_plan_measures_at_its_postures() {
+    let dir = tempfile::tempdir().unwrap();
+    let plan = dir.path().join("plan.csv");
+    std::fs::write(&plan, "q1,q2,q3,q4,q5,q6\n10,20,30,40,50,60\n-5,0,15,0,-90,1\n").unwrap();
+    let out = dir.path().join("sim");
+    ok(mrrcal(&[
+        "simulate",
+        "--robot",
+        "arm6",
+        "--kind",
+        "position",
+        "--at",
+        plan.to_str().unwrap(),
+        "--validation-poses",
+        "3",
+        "--out",
+        out.to_str().unwrap(),
+    ]));
+    let data = std::fs::read_to_string(out.join("data.csv")).unwrap();
+    let rows: Vec<Vec<f64>> = data
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
+        .collect();
+    assert_eq!(rows.len(), 2);
+    // The joint columns are the plan's; the positions are the true robot's tip there
+    // (noise-free by default), which differs from the nominal by the injected errors.
+    let truth = mrrcal_problems::io::robot_toml::parse(
+        &std::fs::read_to_string(out.join("truth.toml")).unwrap(),
+        "truth.toml",
+    )
+    .unwrap();
+    let chain = Chain::new(&truth);
+    for (row, plan_row) in rows.iter().zip([
+        [10.0, 20.0, 30.0, 40.0, 50.0, 60.0],
+        [-5.0, 0.0, 15.0, 0.0, -90.0, 1.0],
+    ]) {
+        for (a, b) in row.iter().zip(plan_row) {
+            assert!((a - b).abs() < 1e-9, "{a} vs {b}");
+        }
+        let q: Vec<f64> = plan_row.iter().map(|d: &f64| d.to_radians()).collect();
+        let tip = chain.tip(&q).position;
+        for c in 0..3 {
+            assert!((row[6 + c] - tip[c]).abs() < 1e-9);
+        }
+    }
+}

@@ -127,6 +127,19 @@ pub fn measure(
     rng: &mut ChaCha8Rng,
 ) -> Result<Measurement, String> {
     let q = random_joint_values(truth, rng);
+    measure_at(truth, chain, kind, noise, q, rng)
+}
+
+/// [`measure`] at the given joint values `q` (a measurement plan's posture); the
+/// second configuration of a distance is still drawn.
+pub fn measure_at(
+    truth: &Robot,
+    chain: &Chain,
+    kind: MeasurementKind,
+    noise: Noise,
+    q: Vec<f64>,
+    rng: &mut ChaCha8Rng,
+) -> Result<Measurement, String> {
     let tip = chain.tip(&q);
     let observation = match kind {
         MeasurementKind::Position => Observation::Position(tip.position + gaussian3(rng, noise.position)),

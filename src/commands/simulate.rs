@@ -2,15 +2,22 @@
 
 use crate::args::RobotArgs;
 use crate::calibration_run::VERSION;
+use crate::commands::design::read_postures;
 use crate::commands::{count_in, non_negative, MAX_POSES};
 use crate::error::CliError;
 use crate::output::{display_path, today, Outputs};
 use clap::Args;
 use mrrcal_problems::builtin;
 use mrrcal_problems::io::{measurements_csv, robot_toml};
+use mrrcal_problems::kinematics::Chain;
 use mrrcal_problems::measurement::MeasurementKind;
 use mrrcal_problems::robot::CalibrationInfo;
-use mrrcal_problems::simulate::{simulate, Noise, SimulationSpec};
+use mrrcal_problems::simulate::{measure_at, simulate, Noise, SimulationSpec};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+
+/// Added to the seed for the noise of a plan's measurements (`--at`).
+const PLAN_STREAM: u64 = 0x5eed_0f_91a4;
 use std::path::PathBuf;
 
 /// Arguments of `simulate`.
@@ -46,6 +53,10 @@ pub struct SimulateArgs {
     /// Random seed.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
+    /// Measure at the postures of this plan (CSV with q1..qK in degrees, e.g. from
+    /// `design`) instead of --poses random ones.
+    #[arg(long, value_name = "PLAN.csv", conflicts_with = "poses")]
+    pub at: Option<String>,
     /// Output directory.
     #[arg(long)]
     pub out: PathBuf,
@@ -58,7 +69,7 @@ pub fn run(args: &SimulateArgs) -> Result<(), CliError> {
     let [data_path, validation_path, truth_path] =
         ["data.csv", "validation.csv", "truth.toml"].map(|name| args.out.join(name));
     let mut outputs = Outputs::new();
-    for input in args.robot.robot.iter().chain(&args.robot.urdf) {
+    for input in args.robot.robot.iter().chain(&args.robot.urdf).chain(&args.at) {
         outputs.input(input);
     }
     for path in [&data_path, &validation_path, &truth_path] {
@@ -71,7 +82,15 @@ pub fn run(args: &SimulateArgs) -> Result<(), CliError> {
             args.kind
         ))
     })?;
-    let poses = count_in(args.poses, "--poses", 1, MAX_POSES)?;
+    let plan = args
+        .at
+        .as_deref()
+        .map(|path| read_postures(path, &robot))
+        .transpose()?;
+    let poses = match &plan {
+        Some(p) => p.len(),
+        None => count_in(args.poses, "--poses", 1, MAX_POSES)?,
+    };
     let validation_poses = count_in(
         args.validation_poses.unwrap_or(poses),
         "--validation-poses",
@@ -110,7 +129,17 @@ pub fn run(args: &SimulateArgs) -> Result<(), CliError> {
     };
     let date = today()?;
     outputs.check()?;
-    let sim = simulate(&robot, errors, &spec).map_err(CliError::Usage)?;
+    let mut sim = simulate(&robot, errors, &spec).map_err(CliError::Usage)?;
+    if let Some(postures) = &plan {
+        // After the errors and validation poses: the plan's noise from a stream of its own.
+        let mut rng = ChaCha8Rng::seed_from_u64(spec.seed.wrapping_add(PLAN_STREAM));
+        let chain = Chain::new(&sim.truth);
+        sim.data.measurements = postures
+            .iter()
+            .map(|q| measure_at(&sim.truth, &chain, kind, spec.noise, q.clone(), &mut rng))
+            .collect::<Result<_, _>>()
+            .map_err(CliError::Usage)?;
+    }
     let mut truth = sim.truth.clone();
     truth.name = format!("{} (truth)", robot.name);
     truth.calibration = Some(CalibrationInfo {
@@ -135,6 +164,11 @@ pub fn run(args: &SimulateArgs) -> Result<(), CliError> {
                 .as_deref()
                 .map(|e| format!(" --errors {e}"))
                 .unwrap_or_default()
+                + &args
+                    .at
+                    .as_deref()
+                    .map(|a| format!(" --at {a}"))
+                    .unwrap_or_default()
         ),
         version: VERSION.into(),
         frame: None,
