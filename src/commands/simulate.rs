@@ -17,7 +17,7 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
 /// Added to the seed for the noise of a plan's measurements (`--at`).
-const PLAN_STREAM: u64 = 0x5eed_0f_91a4;
+const PLAN_STREAM: u64 = 0x005e_ed0f_91a4;
 use std::path::PathBuf;
 
 /// Arguments of `simulate`.
