@@ -14,7 +14,9 @@ use nalgebra::{DMatrix, DVector};
 use thiserror::Error;
 
 pub mod linear_model;
+pub mod robust;
 pub use linear_model::{JacobianModel, LinearConfig, LinearModel, LinearModelSource};
+pub use robust::{Loss, Robust, ScaledLoss};
 
 /// Dense parameter or residual vector.
 pub type Vector = DVector<f64>;
