@@ -2,10 +2,11 @@
 //! setup layer's clap-free types ([`crate::setup`]); docs/cli.md lists them.
 
 use crate::error::CliError;
-use crate::setup::{Knowledge, ModelPreset, ModelSpec, RobotSource, Unseen, WeightSpec};
+use crate::setup::{Knowledge, LossSpec, ModelPreset, ModelSpec, RobotSource, Unseen, WeightSpec};
 use clap::Args;
 use mrrcal_problems::io::measurements_csv::{AngleUnit, LengthUnit, ReadOptions, RotationFormat};
 use mrrcal_problems::three_point::ThreePointMethod;
+use mrrcal_solvers::problem::{Loss, ScaledLoss};
 
 /// Where the robot comes from: `--robot R` or `--urdf FILE [--base LINK] [--tip LINK]`.
 #[derive(Args, Debug, Clone, Default)]
@@ -192,6 +193,15 @@ pub struct ModelArgs {
     /// rotation) or line-vectors (to a pose, the thesis's R_m = D_f D_o⁻¹, Eq. 3.53).
     #[arg(long, value_name = "METHOD")]
     pub three_point: Option<String>,
+    /// Robust loss of the fit on each measurement's residual: linear (least squares;
+    /// the default), huber, soft-l1 or cauchy (docs/statistics.md).
+    #[arg(long, value_name = "LOSS")]
+    pub loss: Option<String>,
+    /// Scale S of the robust loss, in the residual's units (metres under unit weights):
+    /// residuals well below S count as in least squares. Default: 1.4826·MAD of the
+    /// measurements' residual norms at the start.
+    #[arg(long, value_name = "S", requires = "loss")]
+    pub loss_scale: Option<f64>,
 }
 
 fn choice<T>(
@@ -319,12 +329,32 @@ impl ModelArgs {
             sigma_position,
             sigma_rotation,
         };
+        let loss = LossSpec {
+            loss: self
+                .loss
+                .as_deref()
+                .map(|l| {
+                    l.parse::<Loss>()
+                        .map_err(|e| CliError::Usage(format!("--loss: {e}")))
+                })
+                .transpose()?
+                .unwrap_or(Loss::Linear),
+            scale: self
+                .loss_scale
+                .map(|s| {
+                    ScaledLoss::new(Loss::Linear, s)
+                        .map(|l| l.scale)
+                        .map_err(|e| CliError::Usage(format!("--loss-scale: {e}")))
+                })
+                .transpose()?,
+        };
         let mut given = std::collections::BTreeSet::new();
         for (setting, present) in [
             ("model", self.model.is_some()),
             ("frame", self.frame.is_some() || self.base_errors),
             ("tool", self.tool.is_some()),
             ("unseen", self.unseen.is_some() || self.auto_fix),
+            ("loss", self.loss.is_some()),
         ] {
             if present {
                 given.insert(setting);
@@ -340,6 +370,7 @@ impl ModelArgs {
             weights,
             unseen,
             three_point,
+            loss,
         })
     }
 }

@@ -8,7 +8,7 @@ use mrrcal_problems::measurement::Dataset;
 use mrrcal_problems::robot::{CalibrationInfo, Robot};
 use mrrcal_solvers::error::SolverError;
 use mrrcal_solvers::options::OptionMap;
-use mrrcal_solvers::problem::Vector;
+use mrrcal_solvers::problem::{Robust, ScaledLoss, Vector};
 use mrrcal_solvers::record::RunRecord;
 use mrrcal_solvers::registry;
 use serde::Serialize;
@@ -120,12 +120,24 @@ pub fn calibrate(
     seed: u64,
     validation: Option<&Dataset>,
 ) -> Result<CalibrationRun, SolverError> {
-    calibrate_measured(problem, solver, options, x0, seed, problem.dataset(), validation)
+    calibrate_measured(
+        problem,
+        solver,
+        options,
+        x0,
+        seed,
+        problem.dataset(),
+        validation,
+        None,
+    )
 }
 
 /// [`calibrate`], with the identification accuracy measured on `measured` instead of
 /// the problem's own dataset: the measurements as taken, when the problem was given
-/// a converted form of them (three-point centres converted to poses).
+/// a converted form of them (three-point centres converted to poses), and the fit
+/// under robust loss `loss` when given (one block per measurement; the accuracy and
+/// the calibrated robot are of the plain model).
+#[allow(clippy::too_many_arguments)]
 pub fn calibrate_measured(
     problem: &CalibrationProblem,
     solver: &str,
@@ -134,8 +146,21 @@ pub fn calibrate_measured(
     seed: u64,
     measured: &Dataset,
     validation: Option<&Dataset>,
+    loss: Option<ScaledLoss>,
 ) -> Result<CalibrationRun, SolverError> {
-    let record = registry::run(solver, options, problem, x0, seed)?;
+    let record = match loss {
+        None => registry::run(solver, options, problem, x0, seed)?,
+        Some(loss) => {
+            let robust =
+                Robust::new(problem.clone(), loss, problem.rows_per_measurement()).map_err(|source| {
+                    SolverError::Problem {
+                        solver: solver.to_string(),
+                        source,
+                    }
+                })?;
+            registry::run(solver, options, &robust, x0, seed)?
+        }
+    };
     let x = Vector::from_column_slice(&record.parameters);
     let before_robot = problem.corrected_robot(x0);
     let after_robot = problem.corrected_robot(&x);

@@ -145,6 +145,7 @@ pub fn run(args: &CalibrateArgs) -> Result<(), CliError> {
         args.seed,
         &prepared.measured,
         prepared.validation.as_ref(),
+        prepared.setup.loss,
     )?;
     if let Some(inside) = &prepared.validation_in_range {
         let x = Vector::from_column_slice(&run.record.parameters);

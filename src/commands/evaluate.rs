@@ -126,6 +126,7 @@ pub fn run(args: &EvaluateArgs) -> Result<(), CliError> {
             1,
             &prepared.measured,
             None,
+            prepared.setup.loss,
         )?;
         Evaluation {
             data: prepared.measured.name.clone(),

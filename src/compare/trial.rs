@@ -264,6 +264,7 @@ pub fn run_one(study: &Study, instance: &Instance, level: usize, solver: usize) 
         seed,
         &instance.measured,
         Some(&instance.validation),
+        None,
     );
     let (run, error) = match result {
         Ok(run) => (Some(run), None),

@@ -20,7 +20,7 @@ pub mod robot_source;
 pub mod unseen;
 pub mod validation;
 
-pub use model::{free_parameters, Knowledge, ModelPreset, ModelSpec, Unseen, WeightSpec};
+pub use model::{free_parameters, Knowledge, LossSpec, ModelPreset, ModelSpec, Unseen, WeightSpec};
 pub use robot_source::RobotSource;
 
 use crate::error::CliError;
@@ -31,6 +31,8 @@ use mrrcal_problems::io::measurements_csv::ReadOptions;
 use mrrcal_problems::measurement::{Dataset, MeasurementKind};
 use mrrcal_problems::robot::Robot;
 use mrrcal_problems::three_point::{to_pose_dataset, RotationFit, ThreePointMethod};
+use mrrcal_solvers::problem::robust::mad_scale;
+use mrrcal_solvers::problem::{Blocks, Loss, Residuals, ScaledLoss, Vector};
 use reassemble::reassemble;
 use serde::Serialize;
 use std::collections::BTreeMap;
@@ -66,6 +68,9 @@ pub struct SetupRecord {
     pub notes: Vec<String>,
     /// Numbers the setup measured (e.g. the loss of orthogonality of a three-point conversion).
     pub diagnostics: BTreeMap<String, f64>,
+    /// The robust loss the fit minimises, with its scale; `None`: least squares.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub loss: Option<ScaledLoss>,
 }
 
 impl SetupRecord {
@@ -290,7 +295,51 @@ pub fn prepare_problem(
     setup.free_parameters = (0..problem.layout().len())
         .map(|k| problem.layout().label(k))
         .collect();
+    setup.loss = robust_loss(&problem, spec.loss, &mut setup)?;
     Ok((problem, setup))
+}
+
+/// The loss of `spec` with its scale: given, or 1.4826·MAD of the measurements'
+/// residual norms ‖rᵢ‖/√k at the start x = 0 (docs/statistics.md, "Robust loss").
+fn robust_loss(
+    problem: &CalibrationProblem,
+    spec: LossSpec,
+    setup: &mut SetupRecord,
+) -> Result<Option<ScaledLoss>, CliError> {
+    if spec.loss == Loss::Linear {
+        return Ok(None);
+    }
+    let rows = problem.rows_per_measurement();
+    let (scale, reason) = match spec.scale {
+        Some(s) => (s, "given (--loss, --loss-scale)".to_string()),
+        None => {
+            let start = problem
+                .residuals(&Vector::zeros(problem.layout().len()))
+                .map_err(|e| CliError::Usage(format!("--loss {}: {e}", spec.loss)))?;
+            let s = mad_scale(&start, rows).ok_or_else(|| {
+                CliError::Usage(format!(
+                    "--loss {}: the residuals at the start have no spread to take a scale from; give --loss-scale",
+                    spec.loss
+                ))
+            })?;
+            (
+                s,
+                format!(
+                    "given (--loss); scale 1.4826·MAD of the {} measurements' residual norms ‖rᵢ‖/√{rows} at the start",
+                    problem.num_blocks()
+                ),
+            )
+        }
+    };
+    let loss =
+        ScaledLoss::new(spec.loss, scale).map_err(|e| CliError::Usage(format!("--loss-scale: {e}")))?;
+    setup.decide("loss", format!("{}, scale {scale:.4e}", spec.loss), reason);
+    setup.notes.push(format!(
+        "robust loss {} at scale {scale:.4e} (residual units): the fit minimises ½ Σ ρ(‖rᵢ‖²) over the measurements; \
+         the accuracy and the calibrated robot are of the plain model",
+        spec.loss
+    ));
+    Ok(Some(loss))
 }
 
 impl ModelSpec {

@@ -19,6 +19,7 @@ use mrrcal_problems::joint::JointType;
 use mrrcal_problems::params::{ParameterLayout, ParameterSpace};
 use mrrcal_problems::robot::Robot;
 use mrrcal_problems::three_point::ThreePointMethod;
+use mrrcal_solvers::problem::Loss;
 use serde::Serialize;
 use std::collections::BTreeSet;
 
@@ -124,6 +125,26 @@ impl Default for WeightSpec {
     }
 }
 
+/// The robust loss of the fit (`--loss`, `--loss-scale`; docs/statistics.md).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct LossSpec {
+    /// The loss; `linear` is ordinary least squares.
+    pub loss: Loss,
+    /// The scale S in the residual's units; `None`: 1.4826·MAD of the block norms at
+    /// the start ([`mrrcal_solvers::problem::robust::mad_scale`]).
+    pub scale: Option<f64>,
+}
+
+impl Default for LossSpec {
+    /// Linear: ordinary least squares.
+    fn default() -> Self {
+        LossSpec {
+            loss: Loss::Linear,
+            scale: None,
+        }
+    }
+}
+
 /// The calibration model: everything that, with a robot and measurements, makes the
 /// problem. Built by the clap structs of every command (`crate::args`), by study
 /// definitions, and by tests.
@@ -147,6 +168,9 @@ pub struct ModelSpec {
     /// How three-point data is used.
     #[serde(serialize_with = "three_point_name")]
     pub three_point: ThreePointMethod,
+    /// The robust loss of the fit (the calibrated robot and its accuracy are always
+    /// measured on the plain model).
+    pub loss: LossSpec,
     /// The settings given explicitly (`model`, `frame`, `tool`, `unseen`), for the
     /// reasons of the setup record; the others are defaults.
     #[serde(skip)]
@@ -169,6 +193,7 @@ impl Default for ModelSpec {
             weights: WeightSpec::default(),
             unseen: Unseen::Fix,
             three_point: ThreePointMethod::DEFAULT,
+            loss: LossSpec::default(),
             given: BTreeSet::new(),
         }
     }

@@ -1,0 +1,140 @@
+//! Robust loss (docs/statistics.md, "Robust loss"), through the `mrrcal` binary: on
+//! arm6 pose data (σ = 1e-5) with 5 % of the rows given 20 mm gross errors, the robust
+//! fit's validation RMS stays within 10 % of the clean fit's and the plain fit's does
+//! not; on clean data every loss is no worse than least squares (within 5 %).
+
+mod common;
+
+use common::{assert_bad_input, json, mrrcal, ok};
+
+/// Simulated arm6 pose data and validation poses in `dir`, and a copy of the data with
+/// 20 mm added to x of 3 of its 60 rows (5 %).
+fn data(dir: &std::path::Path) {
+    let d = |name: &str| dir.join(name).to_str().unwrap().to_string();
+    ok(mrrcal(&[
+        "simulate",
+        "--robot",
+        "arm6",
+        "--kind",
+        "pose",
+        "--poses",
+        "60",
+        "--validation-poses",
+        "40",
+        "--noise-pos",
+        "1e-5",
+        "--noise-rot",
+        "1e-5",
+        "--seed",
+        "4",
+        "--out",
+        &d("sim"),
+    ]));
+    let text = std::fs::read_to_string(d("sim/data.csv")).unwrap();
+    let mut lines: Vec<String> = text.lines().map(String::from).collect();
+    for line in [7usize, 27, 47] {
+        let mut fields: Vec<String> = lines[line - 1].split(',').map(String::from).collect();
+        // Column 7 is x (after q1..q6).
+        let x: f64 = fields[6].parse().unwrap();
+        fields[6] = format!("{}", x + 0.02);
+        lines[line - 1] = fields.join(",");
+    }
+    std::fs::write(d("bad.csv"), lines.join("\n") + "\n").unwrap();
+}
+
+/// Calibrate `data` with `extra` options; the validation RMS position after, and the JSON.
+fn fit(dir: &std::path::Path, data: &str, extra: &[&str]) -> (f64, serde_json::Value) {
+    let d = |name: &str| dir.join(name).to_str().unwrap().to_string();
+    let mut args = vec![
+        "calibrate".to_string(),
+        "--robot".into(),
+        "arm6".into(),
+        "--frame".into(),
+        "known".into(),
+        "--data".into(),
+        d(data),
+        "--validation".into(),
+        d("sim/validation.csv"),
+        "--out".into(),
+        d("cal.toml"),
+        "--json".into(),
+        d("run.json"),
+        "--force".into(),
+    ];
+    args.extend(extra.iter().map(|s| s.to_string()));
+    let args: Vec<&str> = args.iter().map(String::as_str).collect();
+    ok(mrrcal(&args));
+    let run = json(d("run.json"));
+    let rms = run["validation"]["after"]["rms_position"].as_f64().unwrap();
+    (rms, run)
+}
+
+#[test]
+fn robust_loss_resists_gross_errors_and_costs_nothing_on_clean_data() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path();
+    data(p);
+    let (clean, _) = fit(p, "sim/data.csv", &[]);
+    let (plain, _) = fit(p, "bad.csv", &[]);
+    assert!(
+        plain > 1.1 * clean,
+        "plain fit on bad rows {plain:e} vs clean {clean:e}"
+    );
+    // Scale 10 σ: the corrupted rows are 2000 σ out.
+    let (robust, run) = fit(p, "bad.csv", &["--loss", "cauchy", "--loss-scale", "1e-4"]);
+    assert!(
+        robust < 1.1 * clean,
+        "cauchy fit on bad rows {robust:e} vs clean {clean:e}"
+    );
+    // The run record states the loss and its scale.
+    assert_eq!(run["setup"]["loss"]["loss"], "cauchy");
+    assert_eq!(run["setup"]["loss"]["scale"].as_f64(), Some(1e-4));
+    let decision = run["setup"]["decisions"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|d| d["setting"] == "loss")
+        .unwrap();
+    assert_eq!(decision["value"], "cauchy, scale 1.0000e-4");
+    // The default scale (1.4826·MAD at the start) is of the nominal model's error,
+    // millimetres here: far better than least squares, short of a scale near σ.
+    let (default_scale, run) = fit(p, "bad.csv", &["--loss", "cauchy"]);
+    let scale = run["setup"]["loss"]["scale"].as_f64().unwrap();
+    assert!(scale > 1e-4, "default scale {scale:e}");
+    assert!(
+        default_scale < 0.1 * plain,
+        "default-scale cauchy {default_scale:e} vs plain {plain:e}"
+    );
+    // Clean data: no loss is worse than least squares by more than 5 %.
+    for loss in ["huber", "soft-l1", "cauchy"] {
+        for scale in [None, Some("1e-4")] {
+            let mut extra = vec!["--loss", loss];
+            extra.extend(scale.iter().flat_map(|s| ["--loss-scale", s]));
+            let (rms, _) = fit(p, "sim/data.csv", &extra);
+            assert!(
+                rms < 1.05 * clean,
+                "{loss} {scale:?} on clean data {rms:e} vs {clean:e}"
+            );
+        }
+    }
+}
+
+#[test]
+fn bad_loss_options_are_one_line_errors() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path();
+    data(p);
+    let d = |name: &str| p.join(name).to_str().unwrap().to_string();
+    let run = |extra: &[&str]| {
+        let (data, out) = (d("sim/data.csv"), d("cal.toml"));
+        let mut args = vec!["calibrate", "--robot", "arm6", "--data", &data, "--out", &out];
+        args.extend(extra);
+        mrrcal(&args)
+    };
+    assert_bad_input(&run(&["--loss", "l1"]), &["--loss", "l1", "soft-l1"]);
+    assert_bad_input(
+        &run(&["--loss", "huber", "--loss-scale", "0"]),
+        &["--loss-scale", "0"],
+    );
+    assert!(!p.join("cal.toml").exists());
+}
