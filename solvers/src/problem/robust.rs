@@ -186,7 +186,7 @@ impl<P: Residuals> Robust<P> {
     /// `inner` under `loss`, its residuals in blocks of `rows` (e.g. one measurement);
     /// fails unless `rows` > 0 divides the number of residuals.
     pub fn new(inner: P, loss: ScaledLoss, rows: usize) -> Result<Self, ProblemError> {
-        if rows == 0 || inner.num_residuals() % rows != 0 {
+        if rows == 0 || !inner.num_residuals().is_multiple_of(rows) {
             return Err(ProblemError::Evaluation(format!(
                 "robust loss: {} residuals are not blocks of {rows} rows",
                 inner.num_residuals()
