@@ -86,6 +86,16 @@ fn robust_loss_resists_gross_errors_and_costs_nothing_on_clean_data() {
         robust < 1.1 * clean,
         "cauchy fit on bad rows {robust:e} vs clean {clean:e}"
     );
+    // The linear method gets the loss as iteratively reweighted least squares.
+    let (irls, _) = fit(
+        p,
+        "bad.csv",
+        &["--loss", "cauchy", "--loss-scale", "1e-4", "--solver", "linear"],
+    );
+    assert!(
+        irls < 1.1 * clean,
+        "linear (IRLS) fit on bad rows {irls:e} vs clean {clean:e}"
+    );
     // The run record states the loss and its scale.
     assert_eq!(run["setup"]["loss"]["loss"], "cauchy");
     assert_eq!(run["setup"]["loss"]["scale"].as_f64(), Some(1e-4));

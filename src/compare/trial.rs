@@ -14,7 +14,7 @@ use mrrcal_problems::params::ModelErrors;
 use mrrcal_problems::robot::Robot;
 use mrrcal_problems::simulate::{simulate, SimulationSpec};
 use mrrcal_solvers::identifiability::{row_space_projector, DEFAULT_RANK_TOLERANCE};
-use mrrcal_solvers::problem::{half_squared_norm, Jacobian, Matrix, Residuals, Vector};
+use mrrcal_solvers::problem::{half_squared_norm, Jacobian, Matrix, Residuals, ScaledLoss, Vector};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
@@ -55,6 +55,8 @@ pub struct Instance {
     pub validation: Dataset,
     /// The truth, when known.
     pub truth: Option<Truth>,
+    /// The robust loss of the fit (`--loss`), when not least squares.
+    pub loss: Option<ScaledLoss>,
 }
 
 fn wrap_angle(a: f64) -> f64 {
@@ -113,12 +115,13 @@ pub fn errors_between(nominal: &Robot, truth: &Robot) -> Result<ModelErrors, Str
 impl Truth {
     /// The truth of `problem`: true robot `robot` (its cost and accuracies are
     /// computed from the robot itself, exact also for parameters the layout holds
-    /// fixed) and true free parameters `x`.
+    /// fixed) and true free parameters `x`; the cost is the robust one under `loss`.
     pub fn new(
         problem: &CalibrationProblem,
         robot: &Robot,
         x: Vector,
         validation: &Dataset,
+        loss: Option<ScaledLoss>,
     ) -> Result<Truth, CliError> {
         let at_truth = CalibrationProblem::new(
             robot.clone(),
@@ -130,7 +133,12 @@ impl Truth {
         let zero = Vector::zeros(at_truth.num_params());
         let cost = at_truth
             .residuals(&zero)
-            .map(|r| half_squared_norm(&r))
+            .map(|r| {
+                loss.map_or_else(
+                    || half_squared_norm(&r),
+                    |l| l.cost(&r, problem.rows_per_measurement()),
+                )
+            })
             .map_err(|e| CliError::Usage(format!("the true robot cannot be evaluated: {e}")))?;
         let jacobian = problem
             .jacobian(&x)
@@ -187,9 +195,9 @@ fn instance(study: &Study, trial: usize) -> Result<Instance, CliError> {
                 seed,
             };
             let sim = simulate(&study.robot, None, &spec).map_err(CliError::Usage)?;
-            let (problem, _) = prepare_problem(study.robot.clone(), &sim.data, &study.model)?;
+            let (problem, setup) = prepare_problem(study.robot.clone(), &sim.data, &study.model)?;
             let x = problem.layout().vector(&sim.errors);
-            let truth = Truth::new(&problem, &sim.truth, x, &sim.validation)?;
+            let truth = Truth::new(&problem, &sim.truth, x, &sim.validation, setup.loss)?;
             Ok(Instance {
                 trial,
                 seed,
@@ -197,6 +205,7 @@ fn instance(study: &Study, trial: usize) -> Result<Instance, CliError> {
                 measured: sim.data,
                 validation: sim.validation,
                 truth: Some(truth),
+                loss: setup.loss,
             })
         }
         Source::Files(files) => {
@@ -212,7 +221,7 @@ fn instance(study: &Study, trial: usize) -> Result<Instance, CliError> {
                     let errors = errors_between(problem.robot(), robot)
                         .map_err(|e| CliError::Usage(format!("--truth: {e}")))?;
                     let x = problem.layout().vector(&errors);
-                    Some(Truth::new(&problem, robot, x, &validation)?)
+                    Some(Truth::new(&problem, robot, x, &validation, prepared.setup.loss)?)
                 }
             };
             Ok(Instance {
@@ -222,6 +231,7 @@ fn instance(study: &Study, trial: usize) -> Result<Instance, CliError> {
                 measured: prepared.measured.clone(),
                 validation,
                 truth,
+                loss: prepared.setup.loss,
             })
         }
     }
@@ -264,7 +274,7 @@ pub fn run_one(study: &Study, instance: &Instance, level: usize, solver: usize) 
         seed,
         &instance.measured,
         Some(&instance.validation),
-        None,
+        instance.loss,
     );
     let (run, error) = match result {
         Ok(run) => (Some(run), None),

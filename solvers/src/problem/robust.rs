@@ -27,8 +27,8 @@
 //! for a concave ρ with ρ(0) = 0).
 
 use super::{
-    Blocks, Jacobian, JacobianModel, LinearConfig, LinearModelSource, Matrix, Merit, ParameterInfo,
-    ProblemError, Residuals, Vector,
+    linear_model::Linearization, Blocks, Jacobian, JacobianModel, LinearConfig, LinearModel,
+    LinearModelSource, Matrix, Merit, ParameterInfo, ProblemError, Residuals, Vector,
 };
 use std::fmt;
 use std::str::FromStr;
@@ -265,11 +265,45 @@ impl<P: Blocks> Blocks for Robust<P> {
     }
 }
 
-/// The linearised method on the robustified residual and Jacobian: Gauss–Newton steps
-/// with Triggs' correction ([`JacobianModel`]); the thesis's variants do not apply.
+/// The linearised method under the loss as iteratively reweighted least squares: each
+/// linearisation weights block i by ρ′(sᵢ) at the current state, ΔX = −√ρ′ rᵢ and
+/// J = √ρ′ Jᵢ (Ceres' corrector with α = 0, its choice where ρ″ ≤ 0), so that the
+/// undamped step solves the weighted least-squares problem of the current weights
+/// (Holland & Welsch 1977). The thesis's variants do not apply and are ignored.
+pub struct IrlsModel<'a, P> {
+    robust: &'a Robust<P>,
+    plain: JacobianModel<'a, P>,
+}
+
+impl<P: Jacobian> LinearModel for IrlsModel<'_, P> {
+    fn num_params(&self) -> usize {
+        self.plain.num_params()
+    }
+    fn linearize(&mut self) -> Result<Linearization, ProblemError> {
+        let mut l = self.plain.linearize()?;
+        let rows = self.robust.rows;
+        for i in 0..l.error.len() / rows {
+            let s = l.error.rows(i * rows, rows).norm_squared();
+            let w = self.robust.loss.evaluate(s)[1].sqrt();
+            l.error.rows_mut(i * rows, rows).scale_mut(w);
+            l.jacobian.rows_mut(i * rows, rows).scale_mut(w);
+        }
+        Ok(l)
+    }
+    fn compensate(&mut self, delta: &Vector) -> Result<(), ProblemError> {
+        self.plain.compensate(delta)
+    }
+    fn parameters(&self) -> Vector {
+        self.plain.parameters()
+    }
+    fn diagnostics(&self) -> Vec<(String, f64)> {
+        Vec::new()
+    }
+}
+
 impl<P: Jacobian> LinearModelSource for Robust<P> {
     type Model<'a>
-        = JacobianModel<'a, Self>
+        = IrlsModel<'a, P>
     where
         Self: 'a;
     fn linear_model<'a>(
@@ -277,7 +311,10 @@ impl<P: Jacobian> LinearModelSource for Robust<P> {
         x0: &Vector,
         _config: LinearConfig,
     ) -> Result<Self::Model<'a>, ProblemError> {
-        Ok(JacobianModel::new(self, x0))
+        Ok(IrlsModel {
+            robust: self,
+            plain: JacobianModel::new(&self.inner, x0),
+        })
     }
 }
 
@@ -409,6 +446,32 @@ mod tests {
             }
         }
         assert!(Robust::new(Blocked::new(), ScaledLoss::new(Loss::Huber, 1.0).unwrap(), 5).is_err());
+    }
+
+    /// The IRLS linearisation: ΔX and J of block i scaled by √ρ′(sᵢ) of the plain
+    /// residual, so that −JᵀΔX is the gradient of the robust cost (as J̃ᵀr̃).
+    #[test]
+    fn irls_linearisation_is_least_squares_weighted_by_rho_prime() {
+        use crate::problem::linear_model::ErrorModel;
+        let x = Vector::from_vec(vec![0.3, -0.2, 0.5]);
+        let plain = Blocked::new();
+        let scaled = ScaledLoss::new(Loss::Cauchy, 0.7).unwrap();
+        let p = Robust::new(Blocked::new(), scaled, 3).unwrap();
+        let config = LinearConfig::category(ErrorModel::FullPose, 1).unwrap();
+        let mut model = p.linear_model(&x, config).unwrap();
+        let l = model.linearize().unwrap();
+        let r = plain.residuals(&x).unwrap();
+        let j = plain.jacobian(&x).unwrap();
+        for i in 0..4 {
+            let w = scaled.evaluate(r.rows(3 * i, 3).norm_squared())[1].sqrt();
+            assert!((l.error.rows(3 * i, 3) + w * r.rows(3 * i, 3)).amax() < 1e-15);
+            assert!((l.jacobian.rows(3 * i, 3) - w * j.rows(3 * i, 3)).amax() < 1e-15);
+        }
+        let g = -(l.jacobian.transpose() * &l.error);
+        let gt = p.jacobian(&x).unwrap().transpose() * p.residuals(&x).unwrap();
+        assert!((g - gt).amax() < 1e-12);
+        model.compensate(&Vector::from_element(3, 0.1)).unwrap();
+        assert!((model.parameters() - x.add_scalar(0.1)).amax() < 1e-15);
     }
 
     /// 1.4826·MAD: of block norms 1..=5 (median 3, deviations 2,1,0,1,2, MAD 1).
