@@ -1,4 +1,4 @@
-//! Reading measurement files (SPEC §3), 10⁵ rows: a simulated position file and a
+//! Reading measurement files (docs/measurements.md), 10⁵ rows: a simulated position file and a
 //! pose file as `simulate` writes them (`q1..qK`, degrees, matrices), and a
 //! motion-capture-style file (joints by name, rpy orientation, a base body for
 //! `--relative-to`, extra columns). Goal: linear time, 10⁶ position rows in under 2 s

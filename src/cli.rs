@@ -1,4 +1,4 @@
-//! The command line (SPEC §4), parsed with clap. Every failure becomes one
+//! The command line (docs/cli.md), parsed with clap. Every failure becomes one
 //! `error:` line on stderr and exit status 2 (bad usage or input) or 3 (solver failed).
 
 use crate::commands;

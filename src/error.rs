@@ -1,4 +1,4 @@
-//! Errors of the command line, with their exit statuses (SPEC §4): 2 for bad usage
+//! Errors of the command line, with their exit statuses (docs/cli.md): 2 for bad usage
 //! or bad input, 3 when the solver failed and no result was written, 128 + N when
 //! signal N (SIGINT, SIGTERM) stopped the writing of the outputs (docs/outputs.md).
 

@@ -1,5 +1,5 @@
-//! The command line end to end (SPEC §4): fk, simulate, calibrate, and every bad
-//! input of SPEC §3 plus malformed robot files, answered with an `error:` line naming
+//! The command line end to end (docs/cli.md): fk, simulate, calibrate, and every bad
+//! input of docs/measurements.md plus malformed robot files, answered with an `error:` line naming
 //! the place, exit status 2, no panic, and no output left behind.
 
 mod common;

@@ -1,4 +1,4 @@
-//! Measurement kinds other than full pose (SPEC §3): the three-point target of thesis
+//! Measurement kinds other than full pose (docs/measurements.md): the three-point target of thesis
 //! §3.3 (Fig. 3.6–3.7) with its three uses (`calibrate --three-point points | kabsch |
 //! line-vectors`), and position-only data (the thesis's partial-pose case) through
 //! every back end.

@@ -1,4 +1,4 @@
-//! Built-in robots, named instead of a file path (SPEC §2), and the thesis's error set.
+//! Built-in robots, named instead of a file path (docs/robot-toml.md), and the thesis's error set.
 
 use crate::joint::JointType;
 use crate::params::ModelErrors;
@@ -29,7 +29,7 @@ fn module(joint: JointType, body: [f64; 3], pry_deg: [f64; 3], limits: Vec<[f64;
     }
 }
 
-/// The three-point target of the built-in robots (SPEC §2's example, Fig. 3.6): sphere
+/// The three-point target of the built-in robots (docs/robot-toml.md's example, Fig. 3.6): sphere
 /// centres 5 cm along the tip frame's x, y and z axes, so that `simulate --kind
 /// three-point` works on them.
 pub fn default_target() -> Target {

@@ -1,4 +1,4 @@
-//! Joint types and their motion, Table 3.3 (SPEC §1).
+//! Joint types and their motion, Table 3.3 (docs/model.md).
 
 use crate::rotation::{rot_x, rot_y, rot_z};
 use nalgebra::{Matrix3, Vector3};

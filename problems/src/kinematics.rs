@@ -1,4 +1,4 @@
-//! Forward kinematics of the serial chain (thesis Eq. 3.41–3.46, SPEC §1) and snap
+//! Forward kinematics of the serial chain (thesis Eq. 3.41–3.46, docs/model.md) and snap
 //! points (Eq. 7.1–7.2).
 //!
 //! `R₀ = R_pry(base)`, `p = p_base`; for each module i in chain order:

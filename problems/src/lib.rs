@@ -3,7 +3,7 @@
 //! The robot side of mrrcal: the six-parameter kinematic model of modular
 //! reconfigurable robots (Lin 2008, ch. 3), the error parameters Δg (ch. 4), the
 //! measurement models, the calibration residual as a generic problem of
-//! `mrrcal-solvers`, built-in robots, simulation, and the file formats of SPEC §2–§3.
+//! `mrrcal-solvers`, built-in robots, simulation, and the file formats of docs/robot-toml.md, docs/measurements.md.
 #![warn(missing_docs)]
 
 pub mod accuracy;

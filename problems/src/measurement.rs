@@ -1,4 +1,4 @@
-//! Measurements (SPEC §3): what was measured at which joint values.
+//! Measurements (docs/measurements.md): what was measured at which joint values.
 
 use nalgebra::{Matrix3, Vector3};
 

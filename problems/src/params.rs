@@ -75,7 +75,7 @@ impl ModelErrors {
 /// The index space of every error parameter of a robot: 0..6 the base
 /// ([`BASE_NAMES`]), then six per module in listed order ([`MODULE_SUFFIXES`]).
 /// Knows the modules' names, so that a parameter can be named `m4.ds` or by its
-/// module's name, `arm_3_joint.ds` (SPEC §2).
+/// module's name, `arm_3_joint.ds` (docs/robot-toml.md).
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct ParameterSpace {
     /// The modules' names (listed order), where they have one.

@@ -1,7 +1,7 @@
 //! Closed-form registration of an unknown measurement frame and tool (issue 11 §2).
 //!
 //! A tracker measures in its own frame W. The robot's nominal forward kinematics
-//! (SPEC §1) gives the flange pose `F(q) = (R_q, p_q)` in the base frame; the unknown
+//! (docs/model.md) gives the flange pose `F(q) = (R_q, p_q)` in the base frame; the unknown
 //! frame `X = (R_x, t_x)` maps base coordinates to W, and the unknown tool sits in the
 //! flange frame:
 //!
@@ -125,7 +125,7 @@ const ROUND_OFF: f64 = 1e-14;
 /// Alternation rounds at most.
 const MAX_ROUNDS: usize = 100;
 
-/// The flange (tip) poses `(R_n, p)` of `robot`'s nominal forward kinematics (SPEC §1)
+/// The flange (tip) poses `(R_n, p)` of `robot`'s nominal forward kinematics (docs/model.md)
 /// at each joint vector of `q` (radians and metres, `robot.num_joint_variables()` each).
 pub fn flange_poses<Q: AsRef<[f64]>>(robot: &Robot, q: &[Q]) -> Vec<Transform> {
     let chain = Chain::new(robot);

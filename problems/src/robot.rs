@@ -1,5 +1,5 @@
 //! The robot model: a base and a serial chain of modules in the six-parameter
-//! representation of thesis ch. 3 (SPEC §1). Internally angles are radians.
+//! representation of thesis ch. 3 (docs/model.md). Internally angles are radians.
 
 use crate::joint::{JointType, VariableKind};
 use crate::reconfiguration::PathMatrix;
@@ -55,7 +55,7 @@ impl Default for Module {
     }
 }
 
-/// The names of a module (SPEC §2 `name`, `parent`, `child`): its joint's name (for
+/// The names of a module (docs/robot-toml.md `name`, `parent`, `child`): its joint's name (for
 /// a `fixed` tool module, the tool's) and the links before and after it.
 #[derive(Debug, Clone, PartialEq, Eq, Default)]
 pub struct ModuleNames {
@@ -67,7 +67,7 @@ pub struct ModuleNames {
     pub child: Option<String>,
 }
 
-/// Mass and centre of mass of what a module carries (SPEC §2 `mass`, `com`).
+/// Mass and centre of mass of what a module carries (docs/robot-toml.md `mass`, `com`).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Inertial {
     /// Mass (kg).
@@ -76,7 +76,7 @@ pub struct Inertial {
     pub com: Vector3<f64>,
 }
 
-/// A joint's effort and velocity limits, as URDF `<limit>` gives them (SPEC §2
+/// A joint's effort and velocity limits, as URDF `<limit>` gives them (docs/robot-toml.md
 /// `effort`, `velocity`); kept so that an exported URDF carries the real ones.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Drive {
@@ -108,7 +108,7 @@ pub struct Target {
     pub points: [Vector3<f64>; 3],
 }
 
-/// What a calibration did, stored with a calibrated robot (SPEC §2).
+/// What a calibration did, stored with a calibrated robot (docs/robot-toml.md).
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct CalibrationInfo {
     /// Back end used.

@@ -1,5 +1,5 @@
-//! Property-based fuzzing of the readers of user files: the measurement CSV (SPEC §3),
-//! the robot TOML (SPEC §2) and the URDF importer. Valid files are mutated (bytes
+//! Property-based fuzzing of the readers of user files: the measurement CSV (docs/measurements.md),
+//! the robot TOML (docs/robot-toml.md) and the URDF importer. Valid files are mutated (bytes
 //! flipped, inserted, deleted, truncated; fields replaced by NaN, infinities, empty
 //! text, numbers out of range; columns added, removed and duplicated; line ends and
 //! BOM changed; semantic errors in robot files). Every reader must return, never

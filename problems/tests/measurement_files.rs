@@ -1,4 +1,4 @@
-//! Measurement files in the shape of real tracker and motion-capture exports (SPEC §3):
+//! Measurement files in the shape of real tracker and motion-capture exports (docs/measurements.md):
 //! joint columns by name in any order, units, orientation in every rotation format,
 //! poses relative to a tracked base body, incomplete rows, unit mistakes caught, and
 //! errors located by line and column. Expected values are computed here

@@ -17,7 +17,7 @@ pub struct AnalyzeArgs {
     /// The robot.
     #[command(flatten)]
     pub robot: RobotArgs,
-    /// Identification measurements (CSV, SPEC §3).
+    /// Identification measurements (CSV, docs/measurements.md).
     #[arg(long)]
     pub data: String,
     /// Validation measurements, for the predicted accuracy of the calibrated model.

@@ -221,7 +221,7 @@ pub fn visiting_order(postures: &[Vec<f64>]) -> Vec<usize> {
     order
 }
 
-/// The postures in the file's units (SPEC §3: angles in degrees, slides in metres).
+/// The postures in the file's units (docs/measurements.md: angles in degrees, slides in metres).
 fn external(robot: &Robot, q: &[f64]) -> Vec<f64> {
     q.iter()
         .zip(robot.variable_kinds())

@@ -1,4 +1,4 @@
-//! Outputs as a set (SPEC §4: "outputs are written whole or not at all"; issue 15;
+//! Outputs as a set (docs/cli.md: "outputs are written whole or not at all"; issue 15;
 //! docs/outputs.md says what is and is not guaranteed).
 //!
 //! A command names its inputs and every file it will write, derived names included,

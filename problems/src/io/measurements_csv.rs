@@ -1,8 +1,8 @@
-//! Measurement CSV (SPEC §3). The kind is told by the columns present (a kind only
+//! Measurement CSV (docs/measurements.md). The kind is told by the columns present (a kind only
 //! when all of its columns are); joint columns are `q1..qK` (degrees for angles,
 //! metres for slides), the robot's joint names (radians) or those of `--joints`, K the
 //! robot's joint variables in listed module order; extra columns are ignored.
-//! [`read`] takes the options of SPEC §3 ([`ReadOptions`]) and says what it assumed;
+//! [`read`] takes the options of docs/measurements.md ([`ReadOptions`]) and says what it assumed;
 //! [`parse`] reads with the defaults.
 
 mod checks;
@@ -33,7 +33,7 @@ fn joint_columns(prefix: &str, k: usize) -> Vec<String> {
 }
 
 /// The columns of a measurement file of `kind` for a robot with `k` joint variables
-/// (SPEC §3, as [`write`] writes them).
+/// (docs/measurements.md, as [`write()`] writes them).
 pub fn columns(kind: MeasurementKind, k: usize) -> Vec<String> {
     let mut out = match kind {
         MeasurementKind::Distance => {
@@ -65,7 +65,7 @@ pub struct ReadResult {
     pub assumed: Vec<String>,
 }
 
-/// Read a measurement CSV for `robot` with the defaults of SPEC §3. `name` is the
+/// Read a measurement CSV for `robot` with the defaults of docs/measurements.md. `name` is the
 /// file name used in messages.
 pub fn parse(text: &str, name: &str, robot: &Robot) -> Result<Dataset, InputError> {
     read(text, name, robot, &ReadOptions::default()).map(|r| r.dataset)
@@ -512,7 +512,7 @@ pub fn collinear(p: &[Vector3<f64>; 3]) -> bool {
     a.cross(&b).norm() <= 1e-9 * longest * longest
 }
 
-/// Write a dataset as CSV for `robot` (SPEC §3: `q1..qK`, angles in degrees, metres).
+/// Write a dataset as CSV for `robot` (docs/measurements.md: `q1..qK`, angles in degrees, metres).
 pub fn write(dataset: &Dataset, robot: &Robot) -> String {
     let k = robot.num_joint_variables();
     let kinds = robot.variable_kinds();

@@ -1,4 +1,4 @@
-//! File formats (SPEC §2–§3): robot TOML and measurement CSV. Every error names the
+//! File formats (docs/robot-toml.md, docs/measurements.md): robot TOML and measurement CSV. Every error names the
 //! file, the line and the field.
 
 pub mod measurements_csv;

@@ -1,4 +1,4 @@
-//! Robot description TOML (SPEC §2): read with every value checked and located
+//! Robot description TOML (docs/robot-toml.md): read with every value checked and located
 //! (line and field), written in the same schema (a calibrated robot round-trips).
 
 use super::InputError;

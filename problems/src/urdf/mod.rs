@@ -1,5 +1,5 @@
 //! URDF import and export: a serial chain of a URDF tree as the six-parameter model
-//! (SPEC §1), and a robot as a URDF whose forward kinematics equals mrrcal's.
+//! (docs/model.md), and a robot as a URDF whose forward kinematics equals mrrcal's.
 //!
 //! # Frames
 //!

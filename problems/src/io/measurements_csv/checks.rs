@@ -1,4 +1,4 @@
-//! Sanity checks of the joint values read (SPEC §3): values outside the robot's
+//! Sanity checks of the joint values read (docs/measurements.md): values outside the robot's
 //! limits are noted by row and column, and a file whose values fit the limits only in
 //! the other unit is refused when its unit was assumed ("angles look like radians").
 

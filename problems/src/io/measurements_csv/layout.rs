@@ -1,4 +1,4 @@
-//! Which columns of a measurement file hold what (SPEC §3): the joint column style,
+//! Which columns of a measurement file hold what (docs/measurements.md): the joint column style,
 //! the measurement kind (chosen only when all of its columns are present), the
 //! measured, body and weight columns, and the units.
 
@@ -39,7 +39,7 @@ impl Measured {
 /// How the joint columns are named.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum JointStyle {
-    /// `q1..qK` (SPEC §3).
+    /// `q1..qK` (docs/measurements.md).
     Numbered,
     /// The robot's joint names (`name`, or `name.1`, `name.2` for a module with several
     /// variables).
@@ -313,7 +313,8 @@ impl Layout {
         if options.angles.is_none() && has_angles {
             assumed.push(match style {
                 JointStyle::Numbered => {
-                    "joint columns q1..qK: angles in degrees (SPEC §3); --angles rad to change".to_string()
+                    "joint columns q1..qK: angles in degrees (docs/measurements.md); --angles rad to change"
+                        .to_string()
                 }
                 JointStyle::Named => {
                     "joint columns by joint name: angles in radians (ROS convention); --angles deg to change"
@@ -325,7 +326,7 @@ impl Layout {
             });
         }
         if options.lengths.is_none() {
-            assumed.push("lengths in metres (SPEC §3); --lengths mm to change".to_string());
+            assumed.push("lengths in metres (docs/measurements.md); --lengths mm to change".to_string());
         }
         let weight_unit = options.weight_unit.unwrap_or(lengths);
         if let (Some(column), None) = (&options.weight_column, options.weight_unit) {

@@ -1,4 +1,4 @@
-//! How a measurement file is to be read (SPEC §3 options `--joints`, `--angles`,
+//! How a measurement file is to be read (docs/measurements.md options `--joints`, `--angles`,
 //! `--lengths`, `--point`, `--rotation`, `--rotation-format`, `--relative-to`,
 //! `--skip-incomplete`, `--weight-column`). Free of any command-line parser: the
 //! values parse from the option texts with [`std::str::FromStr`].
@@ -9,7 +9,7 @@ use std::str::FromStr;
 /// The unit of the joint angles in a file (`--angles deg|rad`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum AngleUnit {
-    /// Degrees (SPEC §3 default for `q1..qK` columns).
+    /// Degrees (docs/measurements.md default for `q1..qK` columns).
     Degrees,
     /// Radians (default for columns named by joint, the ROS convention).
     Radians,
@@ -53,7 +53,7 @@ impl AngleUnit {
 /// sphere centres, distances, the body of `--relative-to` and the weight column.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum LengthUnit {
-    /// Metres (SPEC §3 default).
+    /// Metres (docs/measurements.md default).
     Metres,
     /// Millimetres.
     Millimetres,
@@ -197,7 +197,7 @@ impl FromStr for RotationFormat {
     }
 }
 
-/// How to read a measurement file. `Default` reads as SPEC §3 says without options.
+/// How to read a measurement file. `Default` reads as docs/measurements.md says without options.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct ReadOptions {
     /// `--joints a,b,c`: the column of each joint variable, in q order (all K of them).

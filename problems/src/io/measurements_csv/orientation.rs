@@ -1,4 +1,4 @@
-//! Orientations as files write them (SPEC §3 `--rotation-format`), turned into
+//! Orientations as files write them (docs/measurements.md `--rotation-format`), turned into
 //! rotation matrices, and the projection of nearly orthonormal matrices onto SO(3).
 
 use super::options::RotationFormat;
