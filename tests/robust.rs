@@ -30,16 +30,8 @@ fn data(dir: &std::path::Path) {
         "--out",
         &d("sim"),
     ]));
-    let text = std::fs::read_to_string(d("sim/data.csv")).unwrap();
-    let mut lines: Vec<String> = text.lines().map(String::from).collect();
-    for line in [7usize, 27, 47] {
-        let mut fields: Vec<String> = lines[line - 1].split(',').map(String::from).collect();
-        // Column 7 is x (after q1..q6).
-        let x: f64 = fields[6].parse().unwrap();
-        fields[6] = format!("{}", x + 0.02);
-        lines[line - 1] = fields.join(",");
-    }
-    std::fs::write(d("bad.csv"), lines.join("\n") + "\n").unwrap();
+    // Column 7 is x (after q1..q6).
+    common::with_gross_errors(&d("sim/data.csv"), &d("bad.csv"), &[7, 27, 47], 6, 0.02);
 }
 
 /// Calibrate `data` with `extra` options; the validation RMS position after, and the JSON.

@@ -113,17 +113,9 @@ fn residuals_flag_exactly_the_corrupted_rows() {
         "--out",
         &d("sim"),
     ]));
-    let text = std::fs::read_to_string(d("sim/data.csv")).unwrap();
-    let mut lines: Vec<String> = text.lines().map(String::from).collect();
     let corrupted = [6usize, 18, 41];
-    for &line in &corrupted {
-        let mut fields: Vec<String> = lines[line - 1].split(',').map(String::from).collect();
-        // Column 7 is x (after q1..q6).
-        let x: f64 = fields[6].parse().unwrap();
-        fields[6] = format!("{}", x + 0.02);
-        lines[line - 1] = fields.join(",");
-    }
-    std::fs::write(d("bad.csv"), lines.join("\n") + "\n").unwrap();
+    // Column 7 is x (after q1..q6).
+    common::with_gross_errors(&d("sim/data.csv"), &d("bad.csv"), &corrupted, 6, 0.02);
     let stdout = ok(mrrcal(&[
         "calibrate",
         "--robot",

@@ -57,3 +57,18 @@ pub fn ok(o: Output) -> String {
 pub fn json(path: impl AsRef<Path>) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
 }
+
+/// Copy the measurement CSV `from` to `to` with the measured x of the given lines
+/// (1-based, the header is line 1) shifted by `shift` metres: gross errors on purpose.
+/// `x_column` is x's 0-based column (after the joint columns).
+pub fn with_gross_errors(from: &str, to: &str, lines_to_shift: &[usize], x_column: usize, shift: f64) {
+    let text = std::fs::read_to_string(from).unwrap();
+    let mut lines: Vec<String> = text.lines().map(String::from).collect();
+    for &line in lines_to_shift {
+        let mut fields: Vec<String> = lines[line - 1].split(',').map(String::from).collect();
+        let x: f64 = fields[x_column].parse().unwrap();
+        fields[x_column] = format!("{}", x + shift);
+        lines[line - 1] = fields.join(",");
+    }
+    std::fs::write(to, lines.join("\n") + "\n").unwrap();
+}
