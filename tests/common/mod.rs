@@ -72,3 +72,28 @@ pub fn with_gross_errors(from: &str, to: &str, lines_to_shift: &[usize], x_colum
     }
     std::fs::write(to, lines.join("\n") + "\n").unwrap();
 }
+
+/// Simulate measurements of `robot` into the directory `out` (`simulate --robot ROBOT
+/// … --out OUT`, with `extra` options such as `--kind pose --poses 50 --seed 3`),
+/// asserting success; the paths of its data, validation and truth files.
+pub fn simulate(robot: &str, out: &Path, extra: &[&str]) -> Simulated {
+    let out_text = out.to_str().expect("a UTF-8 path");
+    let mut args = vec!["simulate", "--robot", robot, "--out", out_text];
+    args.extend_from_slice(extra);
+    ok(mrrcal(&args));
+    Simulated {
+        data: out.join("data.csv").to_str().unwrap().to_string(),
+        validation: out.join("validation.csv").to_str().unwrap().to_string(),
+        truth: out.join("truth.toml").to_str().unwrap().to_string(),
+    }
+}
+
+/// The files a [`simulate`] run wrote.
+pub struct Simulated {
+    /// `data.csv`.
+    pub data: String,
+    /// `validation.csv`.
+    pub validation: String,
+    /// `truth.toml`.
+    pub truth: String,
+}
