@@ -146,7 +146,8 @@ impl Defaults {
 #[derive(Args, Debug, Clone, Default)]
 pub struct ModelArgs {
     /// The model: registration (frame and tool only), joint-offsets (plus one zero
-    /// offset per joint) or full (every parameter; the default).
+    /// offset per joint), full (every parameter; the default) or auto (the simplest of
+    /// the three within one standard error of the best cross-validated error).
     #[arg(long, value_name = "PRESET")]
     pub model: Option<String>,
     /// The measurement frame: known (as in the robot file) or unknown (identify its six

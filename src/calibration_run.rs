@@ -9,9 +9,8 @@ use mrrcal_problems::robot::{Base, CalibrationInfo, FrameTransform, Robot};
 use mrrcal_problems::rotation::{pry_from_matrix, pry_matrix, PryInverse};
 use mrrcal_solvers::error::SolverError;
 use mrrcal_solvers::options::OptionMap;
-use mrrcal_solvers::problem::{Robust, ScaledLoss, Vector};
+use mrrcal_solvers::problem::{ScaledLoss, Vector};
 use mrrcal_solvers::record::RunRecord;
-use mrrcal_solvers::registry;
 use serde::Serialize;
 
 /// mrrcal's version, stated in every record and report.
@@ -149,19 +148,7 @@ pub fn calibrate_measured(
     validation: Option<&Dataset>,
     loss: Option<ScaledLoss>,
 ) -> Result<CalibrationRun, SolverError> {
-    let record = match loss {
-        None => registry::run(solver, options, problem, x0, seed)?,
-        Some(loss) => {
-            let robust =
-                Robust::new(problem.clone(), loss, problem.rows_per_measurement()).map_err(|source| {
-                    SolverError::Problem {
-                        solver: solver.to_string(),
-                        source,
-                    }
-                })?;
-            registry::run(solver, options, &robust, x0, seed)?
-        }
-    };
+    let record = crate::setup::select::solve(problem, loss, solver, options, x0, seed)?;
     let x = Vector::from_column_slice(&record.parameters);
     let before_robot = problem.corrected_robot(x0);
     let after_robot = problem.corrected_robot(&x);

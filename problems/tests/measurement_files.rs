@@ -609,12 +609,9 @@ fn angles_in_the_wrong_unit_are_caught() {
     };
     let result = read(&csv(&named, &degrees), "m.csv", &robot(), &options).unwrap();
     assert!(
-        result
-            .notes
-            .iter()
-            .any(|n| n.starts_with("warning: angles look like degrees")),
+        result.warnings.len() == 1 && result.warnings[0].starts_with("angles look like degrees"),
         "{:?}",
-        result.notes
+        result.warnings
     );
     // Radians in q1..qK (degrees assumed).
     let numbered = ["q1", "q2", "q3", "q4", "q5", "x", "y", "z"];

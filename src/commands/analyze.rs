@@ -7,6 +7,7 @@ use crate::analysis::identifiability_of;
 use crate::args::{ColumnArgs, Defaults, ModelArgs, RobotArgs};
 use crate::error::CliError;
 use crate::output::Outputs;
+use crate::report::console;
 use crate::setup::{prepare, Inputs};
 use clap::Args;
 use std::path::PathBuf;
@@ -59,6 +60,7 @@ pub fn run(args: &AnalyzeArgs) -> Result<(), CliError> {
         columns: args.columns.options()?,
     };
     let prepared = prepare(&inputs, &args.model.spec(Defaults::ANALYZE)?)?;
+    console::warn(&prepared.setup);
     for note in &prepared.setup.notes {
         crate::outln!("note: {note}");
     }

@@ -168,6 +168,11 @@ pub fn run(args: &CalibrateArgs) -> Result<(), CliError> {
             u.correlated.len()
         ));
     }
+    let frame_unknown = spec.frame == Knowledge::Unknown && args.validation.is_some();
+    if let Some(w) = console::foreign_frame_warning(&run).filter(|_| frame_unknown) {
+        setup.warnings.push(w);
+    }
+    console::warn(&setup);
     run.setup = Some(setup);
     let noise = noise_floor(&prepared, &spec, &run);
     crate::out!("{}", console::summary(&run, noise.as_ref()));

@@ -119,6 +119,7 @@ pub fn run(args: &EvaluateArgs) -> Result<(), CliError> {
     let registered = spec.frame == Knowledge::Unknown || spec.tool == Some(Knowledge::Unknown);
     let evaluation = if registered {
         let prepared = prepare(&inputs, &spec)?;
+        crate::report::console::warn(&prepared.setup);
         let x0 = Vector::zeros(prepared.problem.layout().len());
         let run = calibrate_measured(
             &prepared.problem,
@@ -145,7 +146,11 @@ pub fn run(args: &EvaluateArgs) -> Result<(), CliError> {
         if let Some(f) = robot.calibration.as_ref().and_then(|c| c.frame) {
             robot = apply_world(&robot, &(pry_matrix(&f.orientation), f.position));
         }
-        let data = crate::inputs::load_dataset(&args.data, &robot, &inputs.columns)?.dataset;
+        let read = crate::inputs::load_dataset(&args.data, &robot, &inputs.columns)?;
+        for w in &read.warnings {
+            eprintln!("warning: {}: {w}", args.data);
+        }
+        let data = read.dataset;
         let accuracy = accuracy(&robot, &data);
         Evaluation {
             data: data.name.clone(),

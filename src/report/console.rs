@@ -3,6 +3,7 @@
 //! notes of the setup and of the back end.
 
 use crate::calibration_run::{BeforeAfter, CalibrationRun};
+use crate::setup::SetupRecord;
 use mrrcal_problems::accuracy::Accuracy;
 use mrrcal_problems::measurement::MeasurementKind;
 use serde::Serialize;
@@ -29,20 +30,27 @@ impl NoiseFloor {
         }
     }
 
-    /// "at the noise floor" within 25 %, else how many times above it.
+    /// Against a given σ: "at the noise floor" within 25 %, else how many times above
+    /// it. Against an estimated σ̂ the same ratio says only how the held-out error
+    /// compares with the fit's own residual level: σ̂ contains whatever the model
+    /// leaves out, so it is the noise floor only when the model is complete.
     pub fn verdict(&self, rms_position: f64) -> String {
         let ratio = rms_position / self.expected_rms();
-        let sigma = format!(
-            "σ {} {:.3} mm",
-            if self.estimated { "estimated" } else { "given" },
-            self.sigma_position * 1e3
-        );
+        let mm = self.sigma_position * 1e3;
+        let (floor, sigma) = if self.estimated {
+            (
+                "the fit's residual level",
+                format!("σ̂ {mm:.3} mm from the residuals; the noise floor only if the model is complete"),
+            )
+        } else {
+            ("the noise floor", format!("σ given {mm:.3} mm"))
+        };
         if !ratio.is_finite() {
             format!("no verdict ({sigma})")
         } else if ratio <= 1.25 {
-            format!("at the noise floor ({sigma})")
+            format!("at {floor} ({sigma})")
         } else {
-            format!("{ratio:.1}× the noise floor ({sigma})")
+            format!("{ratio:.1}× {floor} ({sigma})")
         }
     }
 }
@@ -102,6 +110,39 @@ pub fn accuracy_table(run: &CalibrationRun, noise: Option<&NoiseFloor>) -> Strin
     out
 }
 
+/// Say the setup's warnings loudly: one `warning:` line each on stderr (the summary
+/// and notes go to stdout).
+pub fn warn(setup: &SetupRecord) {
+    for w in &setup.warnings {
+        eprintln!("warning: {w}");
+    }
+}
+
+/// The warning for validation data that are probably in another measurement frame
+/// than the identification data (another session: the tracker or the robot moved),
+/// with the frame identified from the identification data only: the validation error
+/// is more than [`FOREIGN_FRAME_RATIO`] times the fit's, before calibration as after.
+pub fn foreign_frame_warning(run: &CalibrationRun) -> Option<String> {
+    let v = run.validation.as_ref()?;
+    let d = &run.data;
+    let ratio = |v: &Accuracy, d: &Accuracy| v.rms_position / d.rms_position;
+    (ratio(&v.after, &d.after) > FOREIGN_FRAME_RATIO && ratio(&v.before, &d.before) > FOREIGN_FRAME_RATIO).then(|| {
+        format!(
+            "the validation error ({:.3} mm RMS) is {:.0}× the fit's ({:.3} mm), and {:.0}× before calibration: the \
+             validation measurements are probably in another frame (the tracker or the robot moved between sessions). \
+             Express both files in a body fixed to the robot's base (--relative-to), or check the model with \
+             `mrrcal evaluate`, which registers the frame again",
+            v.after.rms_position * 1e3,
+            ratio(&v.after, &d.after),
+            d.after.rms_position * 1e3,
+            ratio(&v.before, &d.before)
+        )
+    })
+}
+
+/// See [`foreign_frame_warning`].
+pub const FOREIGN_FRAME_RATIO: f64 = 5.0;
+
 /// The whole console summary of a calibration run.
 pub fn summary(run: &CalibrationRun, noise: Option<&NoiseFloor>) -> String {
     let r = &run.record;
@@ -138,8 +179,16 @@ mod tests {
         };
         assert!(floor
             .verdict(1.8e-5)
-            .starts_with("at the noise floor (σ estimated 0.010 mm)"));
-        assert!(floor.verdict(1.732e-4).starts_with("10.0× the noise floor"));
+            .starts_with("at the fit's residual level (σ̂ 0.010 mm from the residuals"));
+        assert!(floor
+            .verdict(1.732e-4)
+            .starts_with("10.0× the fit's residual level"));
+        let given = NoiseFloor {
+            estimated: false,
+            ..floor
+        };
+        assert_eq!(given.verdict(1.8e-5), "at the noise floor (σ given 0.010 mm)");
+        assert!(given.verdict(1.732e-4).starts_with("10.0× the noise floor"));
         let distance = NoiseFloor {
             kind: MeasurementKind::Distance,
             ..floor

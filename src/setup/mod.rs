@@ -17,6 +17,7 @@ pub mod model;
 pub mod reassemble;
 pub mod register;
 pub mod robot_source;
+pub mod select;
 pub mod unseen;
 pub mod validation;
 
@@ -66,11 +67,19 @@ pub struct SetupRecord {
     pub fixed_unseen: Vec<String>,
     /// Notes for the user (also printed).
     pub notes: Vec<String>,
+    /// What is probably wrong although the run went on (a unit given explicitly that
+    /// the data contradict, validation data in another frame): printed on stderr as
+    /// `warning:` lines.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub warnings: Vec<String>,
     /// Numbers the setup measured (e.g. the loss of orthogonality of a three-point conversion).
     pub diagnostics: BTreeMap<String, f64>,
     /// The robust loss the fit minimises, with its scale; `None`: least squares.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub loss: Option<ScaledLoss>,
+    /// The cross-validation that chose the model (`--model auto`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub cross_validation: Option<select::CrossValidation>,
 }
 
 impl SetupRecord {
@@ -138,6 +147,7 @@ pub fn prepare(inputs: &Inputs, spec: &ModelSpec) -> Result<Prepared, CliError> 
             .map_err(|m| CliError::Usage(format!("--from {}: {m}", from.describe())))?,
     };
     let mut read_notes = robot_notes;
+    let mut read_warnings = Vec::new();
     let mut assumed = Vec::new();
     // Weights matter to the fit only: validation files are read without the weight column.
     let unweighted = ReadOptions {
@@ -148,6 +158,7 @@ pub fn prepare(inputs: &Inputs, spec: &ModelSpec) -> Result<Prepared, CliError> 
     let mut read = |path: &str, options: &ReadOptions| -> Result<Dataset, CliError> {
         let result = load_dataset(path, &robot, options)?;
         read_notes.extend(result.notes.into_iter().map(|n| format!("{path}: {n}")));
+        read_warnings.extend(result.warnings.into_iter().map(|w| format!("{path}: {w}")));
         if assumed.is_empty() {
             assumed = result.assumed;
         }
@@ -183,6 +194,7 @@ pub fn prepare(inputs: &Inputs, spec: &ModelSpec) -> Result<Prepared, CliError> 
     }
     let (problem, mut setup) = prepare_problem(robot, &data, spec)?;
     setup.notes.splice(0..0, read_notes);
+    setup.warnings.splice(0..0, read_warnings);
     for a in assumed {
         setup.decide("columns", a, "default: see docs/measurements.md");
     }
@@ -215,13 +227,32 @@ pub fn prepare(inputs: &Inputs, spec: &ModelSpec) -> Result<Prepared, CliError> 
 }
 
 /// The problem of `spec` on `robot` and `data`: the data converted as the spec says,
-/// the free parameters of the model, the weights, and the unseen parameters fixed
+/// the free parameters of the model (for `--model auto` those of the preset
+/// cross-validation chose, [`select`]), the weights, and the unseen parameters fixed
 /// or noted.
 pub fn prepare_problem(
     robot: Robot,
     data: &Dataset,
     spec: &ModelSpec,
 ) -> Result<(CalibrationProblem, SetupRecord), CliError> {
+    if spec.preset == ModelPreset::Auto {
+        let cv = select::cross_validate(&robot, data, spec)?;
+        let chosen = ModelSpec {
+            preset: cv.chosen().model,
+            ..spec.clone()
+        };
+        let (problem, mut setup) = prepare_problem(robot, data, &chosen)?;
+        if let Some(d) = setup.decisions.iter_mut().find(|d| d.setting == "model") {
+            d.reason = format!(
+                "given (--model auto): {} cross-validation, the simplest model within one standard error of the \
+                 lowest held-out error",
+                cv.scheme
+            );
+        }
+        setup.notes.push(cv.table());
+        setup.cross_validation = Some(cv);
+        return Ok((problem, setup));
+    }
     let mut setup = SetupRecord {
         robot: robot.name.clone(),
         data: data.name.clone(),

@@ -10,6 +10,7 @@
 //! | `registration` | the frame (`base.*`, when unknown) and the tool (`tool.*`, when unknown) |
 //! | `joint-offsets` | those, plus one zero offset per joint: `ds` (revolute, cylindrical, universal, spherical: the first angle), `dz` (prismatic, cylindrical: along the axis) |
 //! | `full` | every parameter of every module, plus the frame when unknown |
+//! | `auto` | one of the three, chosen by cross-validation ([`super::select`]) |
 //!
 //! A zero offset is exact in the six-parameter model: R_s = Rx·Ry·Rz(θz) is followed
 //! by the joint's Rz(q), so Δs adds to q (Eq. 4.29); a slide's Δz of b_s is along ẑ,
@@ -33,11 +34,14 @@ pub enum ModelPreset {
     JointOffsets,
     /// Every parameter.
     Full,
+    /// The simplest of the three others that cross-validation cannot tell from the
+    /// best ([`super::select`]), chosen before the problem is made.
+    Auto,
 }
 
 impl ModelPreset {
     /// The names on the command line.
-    pub const NAMES: [&'static str; 3] = ["registration", "joint-offsets", "full"];
+    pub const NAMES: [&'static str; 4] = ["registration", "joint-offsets", "full", "auto"];
 
     /// Parse a `--model` value.
     pub fn parse(text: &str) -> Option<Self> {
@@ -45,6 +49,7 @@ impl ModelPreset {
             "registration" => Some(ModelPreset::Registration),
             "joint-offsets" => Some(ModelPreset::JointOffsets),
             "full" => Some(ModelPreset::Full),
+            "auto" => Some(ModelPreset::Auto),
             _ => None,
         }
     }
@@ -55,6 +60,7 @@ impl ModelPreset {
             ModelPreset::Registration => "registration",
             ModelPreset::JointOffsets => "joint-offsets",
             ModelPreset::Full => "full",
+            ModelPreset::Auto => "auto",
         }
     }
 }
@@ -271,6 +277,13 @@ pub fn free_parameters(robot: &Robot, spec: &ModelSpec) -> Result<FreeParameters
         }
         ModelPreset::Full => {
             free.extend(everything.iter().filter(|i| !tool_indices.contains(i)));
+        }
+        ModelPreset::Auto => {
+            return Err(
+                "--model auto is resolved by cross-validation before the parameters are chosen \
+                        (setup::select)"
+                    .into(),
+            )
         }
     }
     for pattern in &spec.fix {

@@ -61,6 +61,9 @@ pub struct ReadResult {
     /// What a user should know: columns used and ignored, rows skipped, rotations
     /// projected, rows without a body pose, joint values outside the limits.
     pub notes: Vec<String>,
+    /// What is probably wrong although the file was read as told (a unit given
+    /// explicitly that the joint limits contradict): to be said loudly.
+    pub warnings: Vec<String>,
     /// The defaults that were assumed (column style and units), for the run record.
     pub assumed: Vec<String>,
 }
@@ -246,10 +249,12 @@ pub fn read(text: &str, name: &str, robot: &Robot, options: &ReadOptions) -> Res
         name: name.to_string(),
         measurements,
     };
-    notes.extend(checks::joint_ranges(robot, &layout, &dataset, name)?);
+    let ranges = checks::joint_ranges(robot, &layout, &dataset, name)?;
+    notes.extend(ranges.notes);
     Ok(ReadResult {
         dataset,
         notes,
+        warnings: ranges.warning.into_iter().collect(),
         assumed: layout.assumed.clone(),
     })
 }

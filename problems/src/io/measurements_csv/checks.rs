@@ -51,18 +51,26 @@ fn readings(dataset: &Dataset) -> Vec<Reading<'_>> {
     out
 }
 
+/// What the joint-range check found: notes, and a warning when the unit a user gave
+/// explicitly looks wrong.
+#[derive(Debug, Default)]
+pub(super) struct RangeFindings {
+    pub(super) notes: Vec<String>,
+    pub(super) warning: Option<String>,
+}
+
 /// Notes on joint values outside the limits, or the error "angles look like …"
 /// (slides: "slides look like …") when more than half the rows are out of range in
 /// the assumed unit and at most a tenth in the other; and, for `q1..qK` in assumed
 /// degrees, when at least five rows have every angle within ±2π (radians read as
 /// degrees would be within ±6.3°) and radians fit the limits. Continuous joints have
-/// no range.
+/// no range. A unit given explicitly is obeyed: the same finding is then a warning.
 pub(super) fn joint_ranges(
     robot: &Robot,
     layout: &Layout,
     dataset: &Dataset,
     file: &str,
-) -> Result<Vec<String>, InputError> {
+) -> Result<RangeFindings, InputError> {
     let limits = robot.variable_limits();
     let continuous: Vec<bool> = robot
         .modules
@@ -138,7 +146,10 @@ pub(super) fn joint_ranges(
             if unit.assumed {
                 return Err(InputError::at(file, line, Some(&column), message));
             }
-            return Ok(vec![format!("warning: {message} (line {line}, column {column})")]);
+            return Ok(RangeFindings {
+                notes: Vec::new(),
+                warning: Some(format!("{message} (line {line}, column {column})")),
+            });
         }
     }
     let mut outside = Vec::new();
@@ -165,10 +176,12 @@ pub(super) fn joint_ranges(
     let values = lines.len();
     lines.dedup();
     let rows = lines.len();
-    Ok(if rows == 0 {
-        Vec::new()
-    } else {
-        vec![format!(
+    Ok(RangeFindings {
+        warning: None,
+        notes: if rows == 0 {
+            Vec::new()
+        } else {
+            vec![format!(
             "joint values outside the robot's limits (by more than {}% of the range) in {rows} row{}: {}{}",
             RANGE_MARGIN_FRACTION * 100.0,
             plural(rows),
@@ -179,6 +192,7 @@ pub(super) fn joint_ranges(
                 String::new()
             }
         )]
+        },
     })
 }
 
