@@ -871,6 +871,10 @@ fn joint_offsets_are_exported_by_joint_name_and_nothing_else_is_passed_off_as_on
         "--out",
         &path("cal.toml"),
     ]));
+    // The identified table names each parameter by module and by joint.
+    let calibrated = robot_text(&path("cal.toml"));
+    assert!(calibrated.contains("\"m3.ds (joint_a2.ds)\" = "), "{calibrated}");
+    assert!(calibrated.contains("\"m1.dz (track.dz)\" = "), "{calibrated}");
     ok(mrrcal(&[
         "export-offsets",
         &path("cal.toml"),

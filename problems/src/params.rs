@@ -277,12 +277,14 @@ impl ParameterLayout {
         }
     }
 
-    /// Names and groups (`length` for Δx, Δy, Δz; `angle` for the PRY parts).
+    /// Names as outputs show them ([`ParameterSpace::label`]: `m4.ds (arm_3_joint.ds)`
+    /// for a named module) and groups (`length` for Δx, Δy, Δz; `angle` for the PRY
+    /// parts).
     pub fn parameters(&self) -> Vec<ParameterInfo> {
         self.free
             .iter()
             .map(|&i| ParameterInfo {
-                name: self.space.name(i),
+                name: self.space.label(i),
                 group: if (i % 6) < 3 { "length" } else { "angle" }.to_string(),
             })
             .collect()

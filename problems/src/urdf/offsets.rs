@@ -50,7 +50,9 @@ pub fn joint_offsets(robot: &Robot, file: &str) -> Result<String, InputError> {
     };
     let mut offsets = vec![0.0; robot.modules.len()];
     let (mut base, mut tool, mut other) = (Vec::new(), Vec::new(), Vec::new());
-    for (parameter, &value) in &calibration.identified {
+    for (label, &value) in &calibration.identified {
+        // A label is `m4.ds`, or `m4.ds (arm_3_joint.ds)` for a named module.
+        let parameter = label.split(' ').next().unwrap_or(label);
         let (prefix, suffix) = parameter.split_once('.').unwrap_or((parameter, ""));
         let shown = format!("{parameter} = {}", format_number(value));
         if prefix == "base" {
