@@ -7,7 +7,7 @@ use common::{log_relative_error, Misra1a, Rosenbrock};
 use mrrcal_solvers::backend::{read_options, run_backend, Start};
 use mrrcal_solvers::error::SolverError;
 use mrrcal_solvers::evaluation::{Counters, Evaluator};
-use mrrcal_solvers::lm::{minimize, Lm, Options, StepSpace};
+use mrrcal_solvers::lm::{minimize, Lm, Options};
 use mrrcal_solvers::options::OptionMap;
 use mrrcal_solvers::problem::{half_squared_norm, Jacobian, Matrix, ProblemError, Residuals, Vector};
 use mrrcal_solvers::record::{RunRecord, TerminationStatus};
@@ -96,7 +96,7 @@ impl<P: Jacobian> Jacobian for Counting<'_, P> {
 #[test]
 fn counts_and_history_match_what_the_problem_saw() {
     let misra = Misra1a::new();
-    for step_space in [StepSpace::Identifiable, StepSpace::Full] {
+    for subspace in ["identifiable", "full"] {
         let problem = Counting {
             inner: &misra,
             residuals: AtomicUsize::new(0),
@@ -104,11 +104,8 @@ fn counts_and_history_match_what_the_problem_saw() {
         };
         let counters = Counters::default();
         let evaluator = Evaluator::new(&problem, &counters);
-        let options = Options {
-            step_space,
-            ..Options::default()
-        };
-        let outcome = minimize(&evaluator, &Misra1a::start1(), &options).unwrap();
+        let (lm_options, _) = read_options::<Lm>(&options(&[("subspace", subspace)])).unwrap();
+        let outcome = minimize(&evaluator, &Misra1a::start1(), &lm_options).unwrap();
         let history = evaluator.take_history();
         // `record_cost` uses costs the back end already had: the framework's uncounted
         // evaluations are the only other calls, and there are none here.
@@ -126,7 +123,7 @@ fn counts_and_history_match_what_the_problem_saw() {
         // One entry per Jacobian evaluation, plus possibly the final iterate. With
         // `Identifiable` the Jacobian at the start is evaluated (to be analysed) before
         // the residuals there, so it is counted in the first entry.
-        let analysed_first = usize::from(step_space == StepSpace::Identifiable);
+        let analysed_first = usize::from(subspace == "identifiable");
         assert!(history.len() == outcome.iterations || history.len() == outcome.iterations + 1);
         for (k, entry) in history.iter().enumerate() {
             assert_eq!(entry.iteration, k);
@@ -156,10 +153,8 @@ fn the_run_record_carries_framework_costs_and_counts() {
     assert_eq!(record.jacobian_evaluations, record.iterations);
     assert!(!record.history.is_empty());
     assert_eq!(record.history[0].cost, record.initial_cost);
-    assert_eq!(
-        record.options_used["ftol"].parse::<f64>(),
-        Ok(Options::default().ftol)
-    );
+    // The default tolerance (Options::default, 1e-14), as the record states it.
+    assert_eq!(record.options_used["ftol"].parse::<f64>(), Ok(1e-14));
     let again = run_backend::<Lm, _>(&OptionMap::new(), &Misra1a::new(), Start::new(&start, 7)).unwrap();
     assert_eq!(record.without_timing(), again.without_timing());
 }
@@ -188,9 +183,12 @@ fn invalid_and_unknown_options_are_rejected_before_any_work() {
     let (parsed, used) = read_options::<Lm>(&OptionMap::new()).unwrap();
     assert_eq!(parsed, Options::default());
     assert_eq!(used.len(), 9);
-    let (parsed, _) = read_options::<Lm>(&options(&[("scale-diag", "false"), ("patience", "7")])).unwrap();
-    assert!(!parsed.scale_diag);
-    assert_eq!(parsed.patience, 7);
+    let (parsed, used) = read_options::<Lm>(&options(&[("scale-diag", "false"), ("patience", "7")])).unwrap();
+    assert_ne!(parsed, Options::default());
+    assert_eq!(
+        (used["scale-diag"].as_str(), used["patience"].as_str()),
+        ("false", "7")
+    );
     let counters = Counters::default();
     let evaluator = Evaluator::new(&Rosenbrock, &counters);
     assert!(matches!(

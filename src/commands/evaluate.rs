@@ -73,13 +73,7 @@ impl Evaluation {
             }
         );
         if let Some(record) = &self.registration {
-            out.push_str(&format!(
-                "frame/tool registered again by {}: {} — {} ({} iterations)\n",
-                record.solver,
-                record.termination.status.as_str(),
-                record.termination.message,
-                record.iterations
-            ));
+            out.push_str(&format!("frame/tool registered again by {}\n", record.brief()));
         }
         for note in self.setup.iter().flat_map(|s| &s.notes) {
             out.push_str(&format!("note: {note}\n"));

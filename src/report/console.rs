@@ -146,18 +146,7 @@ pub const FOREIGN_FRAME_RATIO: f64 = 5.0;
 /// The whole console summary of a calibration run.
 pub fn summary(run: &CalibrationRun, noise: Option<&NoiseFloor>) -> String {
     let r = &run.record;
-    let mut out = format!(
-        "solver {}: {} — {}\n  iterations {}, residual evaluations {}, Jacobian evaluations {}, cost {:.6e} -> {:.6e}, {:.3} ms\n\n",
-        r.solver,
-        r.termination.status.as_str(),
-        r.termination.message,
-        r.iterations,
-        r.residual_evaluations,
-        r.jacobian_evaluations,
-        r.initial_cost,
-        r.final_cost,
-        r.solve_seconds * 1e3
-    );
+    let mut out = format!("solver {}\n\n", r.brief());
     out.push_str(&accuracy_table(run, noise));
     let setup_notes = run.setup.iter().flat_map(|s| &s.notes);
     for note in setup_notes.chain(&r.notes) {

@@ -45,25 +45,27 @@ use crate::record::{Termination, TerminationStatus};
 use adapter::{Adapter, Observed, Subspace};
 use levenberg_marquardt::{LeastSquaresProblem, LevenbergMarquardt, MinimizationReport, TerminationReason};
 
-/// Options of `lm`; MINPACK's names and meanings.
+/// Options of `lm`; MINPACK's names and meanings. Made only by [`Options::read`], which
+/// validates them once, or [`Options::default`]: a value of this type always meets the
+/// crate's preconditions (which it `assert!`s), so [`minimize`] does not check again.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Options {
     /// Stop when the actual and predicted relative reductions of the cost are both ≤ `ftol`.
-    pub ftol: f64,
+    ftol: f64,
     /// Stop when the trust-region radius is ≤ `xtol`·‖D·x‖ (relative change of x).
-    pub xtol: f64,
+    xtol: f64,
     /// Stop when every |cos| of the angle between r and a column of J is ≤ `gtol`.
-    pub gtol: f64,
+    gtol: f64,
     /// Initial trust-region radius: `stepbound`·‖D·x₀‖, or `stepbound` if that is zero.
-    pub stepbound: f64,
+    stepbound: f64,
     /// Budget of residual evaluations: `patience`·(n + 1).
-    pub patience: usize,
+    patience: usize,
     /// Scale the variables by the Jacobian's column norms (MINPACK `mode = 1`).
-    pub scale_diag: bool,
+    scale_diag: bool,
     /// Which directions the steps may take.
-    pub step_space: StepSpace,
+    step_space: StepSpace,
     /// Rank tolerance of [`StepSpace::Identifiable`], relative to σ₁ of the column-scaled J.
-    pub rank_tolerance: f64,
+    rank_tolerance: f64,
 }
 
 /// The directions Levenberg–Marquardt steps along.
@@ -214,8 +216,8 @@ fn bool_word(value: bool) -> &'static str {
 /// Minimise ½‖r(x)‖² from `x0` with MINPACK's Levenberg–Marquardt.
 ///
 /// Evaluates only through `evaluator` (so the counts and the history are the
-/// framework's). Set-up errors (wrong start length, no parameters or residuals,
-/// options breaking the crate's preconditions) are `Err`; every numerical outcome is
+/// framework's). Set-up errors (wrong start length, no parameters or residuals) are
+/// `Err` (the options were validated when read); every numerical outcome is
 /// a termination status, with x the crate's last accepted iterate.
 pub fn minimize<P: Jacobian>(
     evaluator: &Evaluator<P>,
@@ -238,14 +240,6 @@ pub fn minimize<P: Jacobian>(
     }
     if evaluator.num_residuals() == 0 {
         return Err(setup("the problem has no residuals".into()));
-    }
-    if let Some((option, value, reason)) = options.violation() {
-        return Err(SolverError::InvalidOption {
-            solver: Lm::NAME.into(),
-            option: option.into(),
-            value: value.to_string(),
-            reason: reason.into(),
-        });
     }
     let solver = LevenbergMarquardt::new()
         .with_ftol(options.ftol)
