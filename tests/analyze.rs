@@ -414,3 +414,89 @@ fn predicted_validation_error_matches_monte_carlo_calibrations() {
         );
     }
 }
+
+/// Without a stated noise level, `analyze` fits the data (calibrate's default solver,
+/// the unseen parameters fixed) and takes σ̂² = ‖r‖² / (m − rank) from the residuals:
+/// on simulated data of known σ, σ̂ is within 10 % of σ, and the Cramér–Rao standard
+/// deviations and the predicted validation RMS are those of σ = σ̂ (the bound is
+/// linear in σ: compared with the same analysis at a stated σ).
+#[test]
+fn sigma_is_estimated_from_the_residuals_when_no_noise_is_given() {
+    let dir = tempfile::tempdir().expect("temporary directory");
+    let sigma = 1e-4;
+    for (kind, seed) in [("pose", "5"), ("position", "6")] {
+        let sim = common::simulate(
+            "mrr1",
+            &dir.path().join(kind),
+            &[
+                "--kind",
+                kind,
+                "--poses",
+                "300",
+                "--seed",
+                seed,
+                "--noise-pos",
+                "1e-4",
+                "--noise-rot",
+                "1e-4",
+            ],
+        );
+        let analyze = |extra: &[&str], name: &str| {
+            let json = dir.path().join(kind).join(name);
+            let mut args = vec![
+                "analyze",
+                "--robot",
+                "mrr1",
+                "--data",
+                &sim.data,
+                "--validation",
+                &sim.validation,
+                "--json",
+                json.to_str().unwrap(),
+            ];
+            args.extend_from_slice(extra);
+            let text = common::ok(mrrcal(&args));
+            (text, common::json(&json))
+        };
+        let (text, estimated) = analyze(&[], "estimated.json");
+        let e = &estimated["noise_estimate"];
+        let (m, rank) = (e["residual_rows"].as_u64().unwrap(), e["rank"].as_u64().unwrap());
+        assert!(
+            text.contains(&format!("(m − rank = {m} − {rank} = {})", m - rank))
+                && text.contains("estimated from the residuals"),
+            "{kind}: {text}"
+        );
+        let sigma_hat = estimated["noise_position"].as_f64().unwrap();
+        assert!(
+            (sigma_hat / sigma - 1.0).abs() < 0.1,
+            "{kind}: σ̂ = {sigma_hat:e}, σ = {sigma:e}"
+        );
+        assert_eq!(e["sigma"].as_f64().unwrap(), sigma_hat, "{kind}: unit weights");
+        // The same analysis at a stated σ of twice σ̂: every standard deviation doubles.
+        let stated = format!("{:e}", 2.0 * sigma_hat);
+        let (_, given) = analyze(&["--noise-pos", &stated, "--noise-rot", &stated], "given.json");
+        assert!(given.get("noise_estimate").is_none(), "{kind}: σ was given");
+        let values = |v: &serde_json::Value, key: &str| -> Vec<f64> {
+            v[key]
+                .as_array()
+                .unwrap()
+                .iter()
+                .filter_map(|x| x.as_f64())
+                .collect()
+        };
+        let (a, b) = (
+            values(&estimated, "parameter_std"),
+            values(&given, "parameter_std"),
+        );
+        assert!(!a.is_empty() && a.len() == b.len(), "{kind}: {a:?} {b:?}");
+        for (s_est, s_given) in a.iter().zip(&b) {
+            assert!(
+                (s_given / s_est - 2.0).abs() < 1e-9,
+                "{kind}: {s_est:e} {s_given:e}"
+            );
+        }
+        let rms = |v: &serde_json::Value| v["predicted_validation_rms_position"].as_f64().unwrap();
+        assert!((rms(&given) / rms(&estimated) - 2.0).abs() < 1e-9, "{kind}");
+        assert!(rms(&estimated) > 0.0, "{kind}");
+    }
+}
