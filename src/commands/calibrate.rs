@@ -6,8 +6,10 @@ use crate::calibration_run::{
 };
 use crate::error::CliError;
 use crate::output::Outputs;
+use crate::report::calibration::{identified, postures, CalibrationReport};
 use crate::report::console::{self, NoiseFloor};
 use crate::report::residuals;
+use crate::report::RunCard;
 use crate::setup::validation::parse_fraction;
 use crate::setup::{prepare, Holdout, Inputs, Knowledge, ModelSpec, Prepared, RobotSource};
 use clap::Args;
@@ -17,7 +19,7 @@ use mrrcal_solvers::options::{parse_assignments, OptionMap};
 use mrrcal_solvers::problem::Residuals;
 use mrrcal_solvers::problem::Vector;
 use mrrcal_solvers::registry;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 /// Arguments of `calibrate`.
 #[derive(Args, Debug)]
@@ -57,6 +59,14 @@ pub struct CalibrateArgs {
     /// residual, leverage, outlier flags; docs/statistics.md).
     #[arg(long, value_name = "FILE")]
     pub residuals: Option<PathBuf>,
+    /// Also write a Markdown report of the calibration here, with SVG plots beside it
+    /// (STEM-errors.svg, STEM-joints.svg, STEM-parameters.svg; docs/outputs.md).
+    #[arg(long, value_name = "FILE.md")]
+    pub report: Option<PathBuf>,
+    /// Leave the solve time and the date out of the report: the same inputs and seed
+    /// give byte-identical reports.
+    #[arg(long, requires = "report")]
+    pub no_timing: bool,
     /// Start from the per-module corrections of this calibrated robot (modules matched
     /// by listed index, e.g. after reassembly with a new path matrix); the "before"
     /// accuracy is then that of the reassembled modules.
@@ -112,6 +122,13 @@ pub fn run(args: &CalibrateArgs) -> Result<(), CliError> {
     outputs.output(&args.out);
     for path in args.json.iter().chain(&args.residuals) {
         outputs.output(path);
+    }
+    let report = args.report.as_deref().map(report_files).transpose()?;
+    if let Some((path, plots)) = &report {
+        outputs.output(path);
+        for plot in plots {
+            outputs.output(plot);
+        }
     }
     outputs.check()?;
     let given = solver_options(&args.solver, &args.options)?;
@@ -171,14 +188,15 @@ pub fn run(args: &CalibrateArgs) -> Result<(), CliError> {
     run.setup = Some(setup);
     let noise = noise_floor(&prepared, &spec, &run);
     crate::out!("{}", console::summary(&run, noise.as_ref()));
+    let x = Vector::from_column_slice(&run.record.parameters);
+    let rows = residuals::residual_rows(
+        problem,
+        &x,
+        &prepared.measured,
+        prepared.validation.as_ref(),
+        prepared.validation_in_range.as_ref(),
+    );
     if let Some(path) = &args.residuals {
-        let rows = residuals::residual_rows(
-            problem,
-            &Vector::from_column_slice(&run.record.parameters),
-            &prepared.measured,
-            prepared.validation.as_ref(),
-            prepared.validation_in_range.as_ref(),
-        );
         crate::out!("{}", residuals::summary(&rows));
         outputs.add(path, residuals::to_csv(&rows));
     }
@@ -204,7 +222,110 @@ pub fn run(args: &CalibrateArgs) -> Result<(), CliError> {
             .extend(prepared.setup.diagnostics.iter().map(|(k, v)| (k.clone(), *v)));
     }
     outputs.add(&args.out, robot_toml::write(&calibrated));
+    if let Some((path, plots)) = &report {
+        let card = run_card(args, &prepared, &run)?;
+        let stem = stem_of(path)?;
+        let postures = postures(problem, &x0, &x, &prepared.measured, prepared.validation.as_ref());
+        let parameters = identified(problem, &run);
+        let joints = problem.robot().variable_kinds();
+        let report = CalibrationReport {
+            card: &card,
+            run: &run,
+            noise: noise.as_ref(),
+            residuals: &rows,
+            postures: &postures,
+            joints: &joints,
+            parameters: &parameters,
+            cross_validation: None,
+            stem: &stem,
+        };
+        outputs.add(path, report.markdown());
+        for ((_, svg), plot) in report
+            .side_files()
+            .map_err(CliError::Output)?
+            .into_iter()
+            .zip(plots)
+        {
+            outputs.add(plot, svg);
+        }
+    }
     outputs.commit()?;
     crate::outln!("wrote {}", args.out.display());
     Ok(())
+}
+
+/// The file-name stem of the report `path` (`cal` for `cal.md`).
+fn stem_of(path: &Path) -> Result<String, CliError> {
+    path.file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .ok_or_else(|| CliError::Output(format!("--report {}: not a file path", path.display())))
+}
+
+/// The report `path` and the plots beside it, in the order of
+/// [`CalibrationReport::side_files`], named before any work.
+fn report_files(path: &Path) -> Result<(PathBuf, Vec<PathBuf>), CliError> {
+    let stem = stem_of(path)?;
+    let dir = path.parent().unwrap_or(Path::new(""));
+    let plots = ["errors", "joints", "parameters"]
+        .iter()
+        .map(|kind| dir.join(format!("{stem}-{kind}.svg")))
+        .collect();
+    Ok((path.to_path_buf(), plots))
+}
+
+/// The run card of the report: the data, the solver with its options as used and
+/// its seed, the version and, unless `--no-timing`, the solve time and the date.
+fn run_card(args: &CalibrateArgs, prepared: &Prepared, run: &CalibrationRun) -> Result<RunCard, CliError> {
+    let r = &run.record;
+    let measured = &prepared.measured;
+    let mut rows = vec![
+        ("robot".to_string(), format!("`{}`", prepared.setup.robot)),
+        (
+            "data".to_string(),
+            format!(
+                "`{}`: {} {} measurements",
+                measured.name,
+                measured.measurements.len(),
+                measured.kind.as_str()
+            ),
+        ),
+        (
+            "validation".to_string(),
+            match (&prepared.validation, &args.holdout) {
+                (Some(v), Some(h)) => format!(
+                    "{} measurements held out of `{}` (--holdout {h}, split seed {})",
+                    v.measurements.len(),
+                    measured.name,
+                    args.seed
+                ),
+                (Some(v), None) => format!("`{}`: {} measurements", v.name, v.measurements.len()),
+                (None, _) => "none: the fit error is optimistic".into(),
+            },
+        ),
+        ("solver".to_string(), format!("`{}`", r.solver)),
+    ];
+    let used: Vec<String> = r.options_used.iter().map(|(k, v)| format!("`{k}={v}`")).collect();
+    rows.push((
+        "options as used".into(),
+        if used.is_empty() {
+            "–".into()
+        } else {
+            used.join(" ")
+        },
+    ));
+    rows.push(("seed".into(), args.seed.to_string()));
+    rows.push(("mrrcal".into(), crate::calibration_run::VERSION.to_string()));
+    if !args.no_timing {
+        rows.push(("solve time".into(), format!("{:.1} ms", r.solve_seconds * 1e3)));
+        rows.push(("date".into(), crate::output::today()?));
+    }
+    Ok(RunCard {
+        title: format!("Calibration of {} on {}", prepared.setup.robot, measured.name),
+        description: format!(
+            "The model identified from `{}` by `{}`, its accuracy before and after, the error of every posture, \
+             the identified parameters with their standard errors, and the rows that stand out.",
+            measured.name, r.solver
+        ),
+        rows,
+    })
 }

@@ -69,35 +69,53 @@ fn rows(label: &str, ba: &BeforeAfter) -> String {
     line(label, "before", &ba.before) + &line("", "after", &ba.after)
 }
 
+/// The datasets of the accuracy table, labelled: the fit, the validation, and the
+/// validation poses within the fit's ranges when some lie outside (the Markdown
+/// report shows the same rows).
+pub fn accuracy_rows(run: &CalibrationRun) -> Vec<(String, &BeforeAfter)> {
+    let mut out = vec![(format!("fit, {} poses", run.data.after.count), &run.data)];
+    if let Some(v) = &run.validation {
+        out.push((format!("validation, {} held-out poses", v.after.count), v));
+    }
+    if let Some(v) = &run.validation_in_range {
+        out.push((format!("  of which {} within the fit's ranges", v.after.count), v));
+    }
+    out
+}
+
+/// The verdict line under the accuracy table: the validation error against the noise
+/// floor, or that the fit error is optimistic without held-out data; None with
+/// validation data but no noise floor.
+pub fn verdict(run: &CalibrationRun, noise: Option<&NoiseFloor>) -> Option<String> {
+    match (noise, &run.validation) {
+        (Some(n), Some(v)) => Some(format!(
+            "validation: RMS {:.3} mm, max {:.3} mm, before {:.3} mm — {}",
+            v.after.rms_position * 1e3,
+            v.after.max_position * 1e3,
+            v.before.rms_position * 1e3,
+            n.verdict(v.after.rms_position)
+        )),
+        (_, None) => Some(
+            "no held-out data: the fit error is optimistic (give --validation FILE, or --holdout 25% to hold out part \
+             of --data)"
+                .into(),
+        ),
+        (None, Some(_)) => None,
+    }
+}
+
 /// The accuracy table and verdicts of a run.
 pub fn accuracy_table(run: &CalibrationRun, noise: Option<&NoiseFloor>) -> String {
     let mut out = format!(
         "{:<48}{:>10}{:>10}{:>10}{:>10}\n",
         "accuracy (mm, degrees)", "RMS pos", "max pos", "RMS rot", "max rot"
     );
-    out.push_str(&rows(&format!("fit, {} poses", run.data.after.count), &run.data));
-    if let Some(v) = &run.validation {
-        out.push_str(&rows(&format!("validation, {} held-out poses", v.after.count), v));
+    for (label, ba) in accuracy_rows(run) {
+        out.push_str(&rows(&label, ba));
     }
-    if let Some(v) = &run.validation_in_range {
-        out.push_str(&rows(
-            &format!("  of which {} within the fit's ranges", v.after.count),
-            v,
-        ));
-    }
-    match (noise, &run.validation) {
-        (Some(n), Some(v)) => out.push_str(&format!(
-            "validation: RMS {:.3} mm, max {:.3} mm, before {:.3} mm — {}\n",
-            v.after.rms_position * 1e3,
-            v.after.max_position * 1e3,
-            v.before.rms_position * 1e3,
-            n.verdict(v.after.rms_position)
-        )),
-        (_, None) => out.push_str(
-            "no held-out data: the fit error is optimistic (give --validation FILE, or --holdout 25% to hold out part \
-             of --data)\n",
-        ),
-        (None, Some(_)) => {}
+    if let Some(line) = verdict(run, noise) {
+        out.push_str(&line);
+        out.push('\n');
     }
     out
 }

@@ -73,11 +73,13 @@ fn counts<K: Copy>(items: impl IntoIterator<Item = (K, usize)>, name: impl Fn(K)
     }
 }
 
-fn row(out: &mut String, cells: &[String]) {
+/// A table row `| a | b |`.
+pub(crate) fn row(out: &mut String, cells: &[String]) {
     let _ = writeln!(out, "| {} |", cells.join(" | "));
 }
 
-fn header(out: &mut String, cells: &[&str]) {
+/// A table's header row and its `---` rule.
+pub(crate) fn header(out: &mut String, cells: &[&str]) {
     row(out, &cells.iter().map(|s| s.to_string()).collect::<Vec<_>>());
     row(out, &cells.iter().map(|_| "---".to_string()).collect::<Vec<_>>());
 }
@@ -380,6 +382,17 @@ fn demote_headings(text: &str) -> String {
     out
 }
 
+/// The run card section (`## Run card`): the facts of a run — seed, options, version,
+/// and, with timing, the machine and date — as a two-column table; the comparison and
+/// the calibration report (`super::calibration`) share it.
+pub fn run_card(out: &mut String, card: &super::RunCard) {
+    out.push_str("## Run card\n\n");
+    header(out, &["", ""]);
+    for (name, value) in &card.rows {
+        row(out, &[format!("**{name}**"), value.clone()]);
+    }
+}
+
 /// Render the report.
 pub fn render(report: &Report, files: &ReportFiles) -> String {
     let c = report.comparison;
@@ -389,11 +402,7 @@ pub fn render(report: &Report, files: &ReportFiles) -> String {
         "# Solver comparison: {}\n\n{}\n",
         report.card.title, report.card.description
     );
-    out.push_str("## Run card\n\n");
-    header(&mut out, &["", ""]);
-    for (name, value) in &report.card.rows {
-        row(&mut out, &[format!("**{name}**"), value.clone()]);
-    }
+    run_card(&mut out, report.card);
     out.push_str("\n### Solver options as used\n\n");
     options_table(&mut out, c);
 

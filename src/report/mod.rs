@@ -1,4 +1,5 @@
-//! The comparison report: Markdown rendered from the run records ([`markdown`]),
+//! The reports. The calibration report of `calibrate --report` is [`calibration`];
+//! the rest of this module is the comparison report: Markdown rendered from the run records ([`markdown`]),
 //! convergence and ECDF plots as SVG ([`plots`]), the per-run data as CSV
 //! ([`runs_csv`]) and, on request, every run's history as CSV ([`history_csv`]), all
 //! beside the report and linked from it.
@@ -8,6 +9,7 @@
 //! thread count (the wall times, the date and the machine description are the only
 //! things left out).
 
+pub mod calibration;
 pub mod console;
 pub mod history_csv;
 pub mod markdown;

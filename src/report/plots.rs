@@ -15,6 +15,9 @@ use plotters::coord::combinators::IntoLogRange;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 
+/// The calibration report's plots, in this module's style (`calibrate --report`).
+pub mod calibration;
+
 /// Plot size in pixels.
 const SIZE: (u32, u32) = (1000, 560);
 /// Width of the chart; the legend is drawn to its right, never over the data.
