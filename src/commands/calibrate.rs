@@ -189,13 +189,18 @@ pub fn run(args: &CalibrateArgs) -> Result<(), CliError> {
     let noise = noise_floor(&prepared, &spec, &run);
     crate::out!("{}", console::summary(&run, noise.as_ref()));
     let x = Vector::from_column_slice(&run.record.parameters);
-    let rows = residuals::residual_rows(
-        problem,
-        &x,
-        &prepared.measured,
-        prepared.validation.as_ref(),
-        prepared.validation_in_range.as_ref(),
-    );
+    // The residual rows (an SVD of J for the leverages) only when an output uses them.
+    let rows = if args.residuals.is_some() || report.is_some() {
+        residuals::residual_rows(
+            problem,
+            &x,
+            &prepared.measured,
+            prepared.validation.as_ref(),
+            prepared.validation_in_range.as_ref(),
+        )
+    } else {
+        Vec::new()
+    };
     if let Some(path) = &args.residuals {
         crate::out!("{}", residuals::summary(&rows));
         outputs.add(path, residuals::to_csv(&rows));
