@@ -241,6 +241,7 @@ pub fn run(args: &CalibrateArgs) -> Result<(), CliError> {
             postures: &postures,
             joints: &joints,
             parameters: &parameters,
+            // The table of `--model auto` goes here once the setup record carries it.
             cross_validation: None,
             stem: &stem,
         };
