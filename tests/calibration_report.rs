@@ -229,6 +229,60 @@ fn a_gross_error_is_in_the_flagged_table() {
     );
 }
 
+/// With `--model auto` the report has the cross-validation table of the run record,
+/// the chosen model in bold.
+#[test]
+fn the_model_selection_table_is_the_run_records() {
+    let dir = tempfile::tempdir().unwrap();
+    let sim = simulate(
+        "mrr1",
+        &dir.path().join("sim"),
+        &[
+            "--kind",
+            "position",
+            "--poses",
+            "30",
+            "--seed",
+            "3",
+            "--noise-pos",
+            "1e-5",
+        ],
+    );
+    let out = dir.path().join("auto");
+    calibrate(
+        &sim.data,
+        &sim.validation,
+        &out,
+        &["--model", "auto", "--no-timing"],
+    );
+    let md = fs::read_to_string(out.join("cal.md")).unwrap();
+    let section = md
+        .split("## Model selection (cross-validation)")
+        .nth(1)
+        .unwrap_or_else(|| panic!("no model selection: {md}"));
+    let record = json(out.join("run.json"));
+    let candidates = record["setup"]["cross_validation"]["candidates"]
+        .as_array()
+        .unwrap();
+    assert!(!candidates.is_empty());
+    for c in candidates {
+        let model = c["model"].as_str().unwrap();
+        let chosen = c["chosen"].as_bool().unwrap();
+        let name = if chosen {
+            format!("| **`{model}`** |")
+        } else {
+            format!("| `{model}` |")
+        };
+        let line = section
+            .lines()
+            .find(|l| l.starts_with(&name))
+            .unwrap_or_else(|| panic!("{name} not in {section}"));
+        let rms = format!("| {:.4} |", c["rms_position"].as_f64().unwrap() * 1e3);
+        assert!(line.contains(&rms), "{line}: {rms}");
+        assert_eq!(line.ends_with("| yes |"), chosen, "{line}");
+    }
+}
+
 #[test]
 fn nothing_is_written_on_bad_input() {
     let dir = tempfile::tempdir().unwrap();

@@ -9,6 +9,7 @@ use crate::args::{ColumnArgs, Defaults, ModelArgs, RobotArgs};
 use crate::calibration_run::{calibrate_measured, uncertainty};
 use crate::error::CliError;
 use crate::output::Outputs;
+use crate::report::console;
 use crate::setup::unseen::{unseen_parameters, without};
 use crate::setup::{prepare, Inputs, ModelSpec, Prepared};
 use clap::Args;
@@ -200,6 +201,7 @@ pub fn run(args: &AnalyzeArgs) -> Result<(), CliError> {
     };
     let spec = args.model.spec(Defaults::ANALYZE)?;
     let prepared = prepare(&inputs, &spec)?;
+    console::warn(&prepared.setup);
     for note in &prepared.setup.notes {
         crate::outln!("note: {note}");
     }

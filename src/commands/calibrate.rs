@@ -185,6 +185,11 @@ pub fn run(args: &CalibrateArgs) -> Result<(), CliError> {
             u.correlated.len()
         ));
     }
+    let frame_unknown = spec.frame == Knowledge::Unknown && args.validation.is_some();
+    if let Some(w) = console::foreign_frame_warning(&run).filter(|_| frame_unknown) {
+        setup.warnings.push(w);
+    }
+    console::warn(&setup);
     run.setup = Some(setup);
     let noise = noise_floor(&prepared, &spec, &run);
     crate::out!("{}", console::summary(&run, noise.as_ref()));
@@ -241,8 +246,6 @@ pub fn run(args: &CalibrateArgs) -> Result<(), CliError> {
             postures: &postures,
             joints: &joints,
             parameters: &parameters,
-            // The table of `--model auto` goes here once the setup record carries it.
-            cross_validation: None,
             stem: &stem,
         };
         outputs.add(path, report.markdown());

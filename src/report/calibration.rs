@@ -11,11 +11,13 @@
 //! there is one ([`cross_validation_section`]), and the setup's decisions and notes.
 
 use super::console::{self, NoiseFloor};
+use super::markdown::sci;
 use super::markdown::{header, row, run_card};
 use super::plots::calibration::{self as plots, JointPanel, ParameterPanel, PosturePanel};
 use super::residuals::{self, ResidualRow};
 use super::RunCard;
 use crate::calibration_run::CalibrationRun;
+use crate::setup::select::CrossValidation;
 use mrrcal_problems::accuracy::{errors, MeasurementError};
 use mrrcal_problems::calibration::CalibrationProblem;
 use mrrcal_problems::joint::VariableKind;
@@ -26,51 +28,44 @@ use std::fmt::Write;
 /// How many of the most correlated pairs the report lists.
 const CORRELATED_SHOWN: usize = 10;
 
-/// One row of the cross-validation table of `--model auto`: a preset and its k-fold
-/// cross-validation error over postures.
-#[derive(Debug, Clone, PartialEq)]
-pub struct CrossValidationRow {
-    /// The preset (`registration`, `joint-offsets`, `full`).
-    pub preset: String,
-    /// The cross-validated RMS position error (mm).
-    pub cv_rms_mm: f64,
-    /// Its standard error over the folds (mm).
-    pub standard_error_mm: f64,
-    /// The preset's free parameters.
-    pub parameters: usize,
-    /// Whether this preset was chosen.
-    pub chosen: bool,
-}
-
-/// The `## Model selection` section: the table of `rows`, the chosen one in bold.
-pub fn cross_validation_section(out: &mut String, rows: &[CrossValidationRow]) {
-    out.push_str(
-        "\n## Model selection (cross-validation)\n\n`--model auto`: the RMS position error on the held-out \
-         postures of each fold, and its standard error over the folds; the chosen model is the simplest \
-         whose error is within one standard error of the best.\n\n",
-    );
-    header(
+/// The `## Model selection` section of `--model auto` ([`crate::setup::select`]): per
+/// candidate preset its parameters, the cross-validated criterion with its standard
+/// error, the held-out RMS errors, the chosen one in bold; the skipped candidates.
+pub fn cross_validation_section(out: &mut String, cv: &CrossValidation) {
+    let pose = cv.candidates.iter().any(|c| c.rms_orientation.is_some());
+    let _ = writeln!(
         out,
-        &[
-            "model",
-            "CV RMS pos. (mm)",
-            "standard error (mm)",
-            "parameters",
-            "chosen",
-        ],
+        "\n## Model selection (cross-validation)\n\n`--model auto`, {}: each candidate fitted without the \
+         held-out postures of a fold and scored on them. CV is the mean held-out weighted squared error per \
+         measurement (the fit's units), ± its standard error; the chosen model is the simplest whose CV is \
+         within one standard error of the lowest.\n",
+        cv.scheme
     );
-    for r in rows {
-        let bold = |s: String| if r.chosen { format!("**{s}**") } else { s };
-        row(
-            out,
-            &[
-                bold(format!("`{}`", r.preset)),
-                bold(format!("{:.4}", r.cv_rms_mm)),
-                format!("{:.4}", r.standard_error_mm),
-                r.parameters.to_string(),
-                if r.chosen { "yes" } else { "" }.to_string(),
-            ],
-        );
+    let mut head = vec!["model", "parameters", "CV ± SE", "held-out RMS pos. (mm)"];
+    if pose {
+        head.push("held-out RMS rot. (deg)");
+    }
+    head.push("chosen");
+    header(out, &head);
+    for c in &cv.candidates {
+        let bold = |s: String| if c.chosen { format!("**{s}**") } else { s };
+        let mut cells = vec![
+            bold(format!("`{}`", c.model.as_str())),
+            c.parameters.to_string(),
+            bold(format!("{} ± {}", sci(c.criterion), sci(c.standard_error))),
+            format!("{:.4}", c.rms_position * 1e3),
+        ];
+        if pose {
+            cells.push(
+                c.rms_orientation
+                    .map_or("–".into(), |r| format!("{:.4}", r.to_degrees())),
+            );
+        }
+        cells.push(if c.chosen { "yes" } else { "" }.to_string());
+        row(out, &cells);
+    }
+    for (model, why) in &cv.skipped {
+        let _ = writeln!(out, "\n`{}` skipped: {why}", model.as_str());
     }
 }
 
@@ -184,8 +179,6 @@ pub struct CalibrationReport<'a> {
     pub joints: &'a [VariableKind],
     /// The identified parameters.
     pub parameters: &'a [Identified],
-    /// The cross-validation table of `--model auto`, when the model was chosen so.
-    pub cross_validation: Option<&'a [CrossValidationRow]>,
     /// File-name stem of the files beside the report (`cal` for `cal.md`).
     pub stem: &'a str,
 }
@@ -296,8 +289,8 @@ impl CalibrationReport<'_> {
             r.iterations,
             r.residual_evaluations,
             r.jacobian_evaluations,
-            super::markdown::sci(r.initial_cost),
-            super::markdown::sci(r.final_cost)
+            sci(r.initial_cost),
+            sci(r.final_cost)
         );
         run_card(&mut out, self.card);
         self.accuracy(&mut out);
@@ -318,8 +311,8 @@ impl CalibrationReport<'_> {
         );
         self.parameters_section(&mut out, &files.parameters);
         self.flagged(&mut out);
-        if let Some(rows) = self.cross_validation {
-            cross_validation_section(&mut out, rows);
+        if let Some(cv) = self.run.setup.as_ref().and_then(|s| s.cross_validation.as_ref()) {
+            cross_validation_section(&mut out, cv);
         }
         self.setup(&mut out);
         out
@@ -374,7 +367,7 @@ impl CalibrationReport<'_> {
                     out,
                     "Standard errors from the Cramér–Rao covariance Cov = σ̂² (JᵀJ)⁺ of the weighted residual at \
                      the result, σ̂ = {} (weighted units) {}.\n",
-                    super::markdown::sci(u.sigma),
+                    sci(u.sigma),
                     if u.sigma_estimated {
                         "estimated from the residuals, σ̂² = ‖r‖² / (m − p)"
                     } else {
@@ -492,11 +485,33 @@ impl CalibrationReport<'_> {
                 format!(" (`{}`)", s.fixed_unseen.join("`, `"))
             }
         );
-        let notes: Vec<&String> = s.notes.iter().chain(&self.run.record.notes).collect();
+        for w in &s.warnings {
+            let _ = writeln!(out, "\n**warning:** {w}");
+        }
+        // The cross-validation table has its own section.
+        let table = s.cross_validation.as_ref().map(|cv| cv.table());
+        let notes: Vec<&String> = s
+            .notes
+            .iter()
+            .chain(&self.run.record.notes)
+            .filter(|n| Some(n.as_str()) != table.as_deref())
+            .collect();
         if !notes.is_empty() {
             out.push_str("\n### Notes\n\n");
             for n in notes {
-                let _ = writeln!(out, "- {n}");
+                // A note of several lines (the cross-validation table) is preformatted.
+                match n.split_once('\n') {
+                    None => {
+                        let _ = writeln!(out, "- {n}");
+                    }
+                    Some((first, rest)) => {
+                        let _ = writeln!(
+                            out,
+                            "- {first}\n\n  ```text\n  {}\n  ```",
+                            rest.replace('\n', "\n  ")
+                        );
+                    }
+                }
             }
         }
     }
@@ -505,35 +520,45 @@ impl CalibrationReport<'_> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::setup::select::CandidateScore;
+    use crate::setup::ModelPreset;
 
     #[test]
     fn the_cross_validation_table_marks_the_chosen_model() {
-        let mut out = String::new();
-        let row = |preset: &str, cv, se, parameters, chosen| CrossValidationRow {
-            preset: preset.into(),
-            cv_rms_mm: cv,
-            standard_error_mm: se,
+        let score = |model, parameters, criterion, rms: f64, chosen| CandidateScore {
+            model,
             parameters,
+            criterion,
+            standard_error: 0.1 * criterion,
+            rms_position: rms,
+            rms_orientation: None,
             chosen,
         };
-        cross_validation_section(
-            &mut out,
-            &[
-                row("registration", 1.25, 0.1, 12, false),
-                row("joint-offsets", 0.0512, 0.004, 15, true),
-                row("full", 0.05, 0.004, 30, false),
+        let cv = CrossValidation {
+            folds: 12,
+            scheme: "leave-one-out".into(),
+            candidates: vec![
+                score(ModelPreset::Registration, 6, 2.5e-6, 1.25e-3, false),
+                score(ModelPreset::JointOffsets, 9, 1.0e-9, 5.12e-5, true),
             ],
-        );
-        assert!(out.contains("## Model selection (cross-validation)"), "{out}");
+            skipped: vec![(ModelPreset::Full, "no degree of freedom left".into())],
+        };
+        let mut out = String::new();
+        cross_validation_section(&mut out, &cv);
         assert!(
-            out.contains("| `registration` | 1.2500 | 0.1000 | 12 |  |"),
+            out.contains("## Model selection (cross-validation)\n\n`--model auto`, leave-one-out"),
             "{out}"
         );
         assert!(
-            out.contains("| **`joint-offsets`** | **0.0512** | 0.0040 | 15 | yes |"),
+            out.contains("| `registration` | 6 | 2.50e-6 ± 2.50e-7 | 1.2500 |  |"),
             "{out}"
         );
-        assert!(out.contains("| `full` | 0.0500 | 0.0040 | 30 |  |"), "{out}");
+        assert!(
+            out.contains("| **`joint-offsets`** | 9 | **1.00e-9 ± 1.00e-10** | 0.0512 | yes |"),
+            "{out}"
+        );
+        assert!(out.contains("`full` skipped: no degree of freedom left"), "{out}");
+        assert!(!out.contains("RMS rot."), "position data: {out}");
     }
 
     #[test]
