@@ -36,12 +36,12 @@ pub fn cross_validation_section(out: &mut String, cv: &CrossValidation) {
     let _ = writeln!(
         out,
         "\n## Model selection (cross-validation)\n\n`--model auto`, {}: each candidate fitted without the \
-         held-out postures of a fold and scored on them. CV is the mean held-out weighted squared error per \
-         measurement (the fit's units), ± its standard error; the chosen model is the simplest whose CV is \
+         held-out postures of a fold and scored on them. CV is the mean held-out squared position error per \
+         measurement (mm²), ± its standard error; the chosen model is the simplest whose CV is \
          within one standard error of the lowest.\n",
         cv.scheme
     );
-    let mut head = vec!["model", "parameters", "CV ± SE", "held-out RMS pos. (mm)"];
+    let mut head = vec!["model", "parameters", "CV ± SE (mm²)", "held-out RMS pos. (mm)"];
     if pose {
         head.push("held-out RMS rot. (deg)");
     }
@@ -52,7 +52,11 @@ pub fn cross_validation_section(out: &mut String, cv: &CrossValidation) {
         let mut cells = vec![
             bold(format!("`{}`", c.model.as_str())),
             c.parameters.to_string(),
-            bold(format!("{} ± {}", sci(c.criterion), sci(c.standard_error))),
+            bold(format!(
+                "{} ± {}",
+                sci(c.criterion * 1e6),
+                sci(c.standard_error * 1e6)
+            )),
             format!("{:.4}", c.rms_position * 1e3),
         ];
         if pose {

@@ -386,7 +386,10 @@ mod tests {
             ..ModelSpec::default()
         };
         let free = free_parameters(&robot, &spec).unwrap();
-        assert_eq!(names(&free.layout), ["m2.dx (elbow.dx)", "m2.ds (elbow.ds)", "m3.dz"]);
+        assert_eq!(
+            names(&free.layout),
+            ["m2.dx (elbow.dx)", "m2.ds (elbow.ds)", "m3.dz"]
+        );
         assert_eq!(free.layout.label(0), "m2.dx (elbow.dx)");
         let base_without_frame = ModelSpec {
             free: vec!["base.x".into()],

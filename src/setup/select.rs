@@ -3,10 +3,11 @@
 //!
 //! Every candidate preset — `registration`, `joint-offsets`, `full`, simplest first —
 //! is set up and fitted ([`super::prepare_problem`], then `lm`) on all folds but one and
-//! scored on the held-out fold. The score of a measurement is its weighted squared
-//! error e = (w₁‖Δp‖)² + (w₂∠ΔR)² (the fit's own units; for three-point data the sum
-//! over the centres, for distance data (w₁Δd)²), pooled over the folds:
-//! CV = mean e, with standard error SE = sd(e)/√n. The choice is the simplest preset
+//! scored on the held-out fold. The score of a measurement is its squared position
+//! error e = ‖Δp‖² (m²; for three-point data the mean over the centres, for distance
+//! data Δd²) — the error every accuracy verdict is judged on, whatever the weights of
+//! the fit; the orientation error of pose data is reported beside it, not scored.
+//! Pooled over the folds: CV = mean e, with standard error SE = sd(e)/√n. The choice is the simplest preset
 //! whose CV is within one standard error of the best (the one-standard-error rule,
 //! Hastie, Tibshirani & Friedman, *Elements of Statistical Learning*, §7.10).
 //!
@@ -47,7 +48,7 @@ pub struct CandidateScore {
     pub model: ModelPreset,
     /// Free parameters of the preset on all the data (after the unseen are fixed).
     pub parameters: usize,
-    /// CV: the mean held-out weighted squared error per measurement.
+    /// CV: the mean held-out squared position error per measurement (m²).
     pub criterion: f64,
     /// Its standard error, sd/√n.
     pub standard_error: f64,
@@ -85,20 +86,20 @@ impl CrossValidation {
     pub fn table(&self) -> String {
         let pose = self.candidates.iter().any(|c| c.rms_orientation.is_some());
         let mut out = format!(
-            "cross-validation ({}), held-out error per model:\n  {:<14} {:>6} {:>14} {:>12}{}\n",
+            "cross-validation ({}), held-out squared position error per model:\n  {:<14} {:>6} {:>18} {:>12}{}\n",
             self.scheme,
             "model",
             "params",
-            "CV ± SE",
+            "CV ± SE (mm²)",
             "RMS pos mm",
             if pose { "  RMS rot deg" } else { "" }
         );
         for c in &self.candidates {
             out.push_str(&format!(
-                "  {:<14} {:>6} {:>14} {:>12.4}{}{}\n",
+                "  {:<14} {:>6} {:>18} {:>12.4}{}{}\n",
                 c.model.as_str(),
                 c.parameters,
-                format!("{:.3e} ± {:.1e}", c.criterion, c.standard_error),
+                format!("{:.4} ± {:.4}", c.criterion * 1e6, c.standard_error * 1e6),
                 c.rms_position * 1e3,
                 c.rms_orientation
                     .map(|r| format!("  {:>11.4}", r.to_degrees()))
@@ -197,7 +198,6 @@ pub fn cross_validate(robot: &Robot, data: &Dataset, spec: &ModelSpec) -> Result
 /// The cross-validated score of one preset; `Err` says why it cannot be fitted.
 fn score(robot: &Robot, data: &Dataset, spec: &ModelSpec, folds: usize) -> Result<CandidateScore, String> {
     let (whole, _) = prepare_problem(robot.clone(), data, spec).map_err(|e| e.to_string())?;
-    let (w1, w2) = (spec.weights.position, spec.weights.orientation);
     let mut scores = Vec::with_capacity(data.measurements.len());
     let mut position = Vec::new();
     let mut orientation = Vec::new();
@@ -212,8 +212,7 @@ fn score(robot: &Robot, data: &Dataset, spec: &ModelSpec, folds: usize) -> Resul
         }
         let fitted = problem.corrected_robot(&Vector::from_column_slice(&record.parameters));
         for e in errors(&fitted, &held) {
-            let rotation = e.orientation.unwrap_or(0.0);
-            scores.push(e.position.iter().map(|p| (w1 * p).powi(2)).sum::<f64>() + (w2 * rotation).powi(2));
+            scores.push(e.position.iter().map(|p| p * p).sum::<f64>() / e.position.len() as f64);
             position.extend(e.position);
             orientation.extend(e.orientation);
         }
