@@ -1,6 +1,7 @@
 //! Pose accuracy of a robot model against measurements (ISO 9283 style: errors on
 //! measured poses, as RMS and maximum), thesis Eq. 4.31a–b.
 
+use crate::gravity::Gravity;
 use crate::kinematics::Chain;
 use crate::measurement::{Dataset, Observation};
 use crate::robot::Robot;
@@ -33,15 +34,22 @@ pub struct MeasurementError {
     pub orientation: Option<f64>,
 }
 
-/// The error of `robot` on every measurement of `dataset`, in order.
+/// The error of `robot` on every measurement of `dataset`, in order, a compliant
+/// robot loaded by the default [`Gravity`] ([`errors_under`]).
 pub fn errors(robot: &Robot, dataset: &Dataset) -> Vec<MeasurementError> {
+    errors_under(robot, dataset, &Gravity::default())
+}
+
+/// [`errors`] with a compliant robot's joints deflected under `gravity`
+/// ([`Chain::loaded_tip`]).
+pub fn errors_under(robot: &Robot, dataset: &Dataset, gravity: &Gravity) -> Vec<MeasurementError> {
     let chain = Chain::new(robot);
     let target = robot.target.as_ref().map(|t| t.points);
     dataset
         .measurements
         .iter()
         .map(|m| {
-            let tip = chain.tip(&m.q);
+            let tip = chain.loaded_tip(&m.q, gravity);
             match &m.observation {
                 Observation::Position(p) => MeasurementError {
                     position: vec![(tip.position - p).norm()],
@@ -67,7 +75,7 @@ pub fn errors(robot: &Robot, dataset: &Dataset) -> Vec<MeasurementError> {
                     orientation: None,
                 },
                 Observation::Distance { q_b, distance } => MeasurementError {
-                    position: vec![((tip.position - chain.tip(q_b).position).norm() - distance).abs()],
+                    position: vec![((tip.position - chain.loaded_tip(q_b, gravity).position).norm() - distance).abs()],
                     orientation: None,
                 },
             }
@@ -75,9 +83,14 @@ pub fn errors(robot: &Robot, dataset: &Dataset) -> Vec<MeasurementError> {
         .collect()
 }
 
-/// Accuracy of `robot` on `dataset`.
+/// Accuracy of `robot` on `dataset` (a compliant robot under the default [`Gravity`]).
 pub fn accuracy(robot: &Robot, dataset: &Dataset) -> Accuracy {
-    let errors = errors(robot, dataset);
+    accuracy_under(robot, dataset, &Gravity::default())
+}
+
+/// Accuracy of `robot` on `dataset`, a compliant robot loaded by `gravity`.
+pub fn accuracy_under(robot: &Robot, dataset: &Dataset, gravity: &Gravity) -> Accuracy {
+    let errors = errors_under(robot, dataset, gravity);
     let position: Vec<f64> = errors.iter().flat_map(|e| e.position.iter().copied()).collect();
     let orientation: Vec<f64> = errors.iter().filter_map(|e| e.orientation).collect();
     let rms = |v: &[f64]| (v.iter().map(|e| e * e).sum::<f64>() / v.len().max(1) as f64).sqrt();

@@ -18,10 +18,19 @@
 //! joint's origin `o_j = pᵢ₋₁`. The rotation rows use the inverse left Jacobian of
 //! SO(3), so the Jacobian is exact, not a small-error approximation.
 //!
+//! Joint compliance (docs/model.md, [`crate::gravity`]): when a compliance is free or
+//! the robot has one, every configuration q is evaluated at q + C(x)·τ(q), with the
+//! gravity loads τ computed once, from the model being corrected (x = 0) at the
+//! measured q, and held fixed. A compliance c_j then moves the chain as its joint
+//! does, scaled by τ_j: `ω_j = τ_j z_j` about the joint's origin (revolute) or
+//! `t_j = τ_j z_j` (prismatic), z_j its world axis — exact for the residual.
+//!
 //! The merit function is the thesis's GA fitness (Eq. 5.3–5.4): the sum over
 //! measurements of w₁‖Δp‖₂ + w₂‖R − R_m‖₂ (spectral norm), with the distance error
 //! |Δd| (distance kind) and the mean centre error (three-point kind) for Δp.
 
+use crate::gravity::{deflect, gravity_torques, Gravity};
+use crate::joint::JointType;
 use crate::kinematics::{Chain, JointMotion, LinkFrame, Pose};
 use crate::measurement::{Dataset, Measurement, MeasurementKind, Observation};
 use crate::params::ParameterLayout;
@@ -102,6 +111,8 @@ enum Slot {
     LinkTranslation(usize, usize),
     /// A static PRY angle of the module at this link: its column of Φ(θ_s).
     LinkRotation(usize, Vector3<f64>),
+    /// The compliance of the joint at this link.
+    Compliance(usize),
 }
 
 /// The calibration problem: a robot model to correct, which parameters are free,
@@ -115,28 +126,58 @@ pub struct CalibrationProblem {
     rows_per_measurement: usize,
     /// The chain of `robot` (x = 0), corrected per evaluation by [`Chain::corrected`].
     nominal: Chain,
-    /// The joint motions of every measurement (x changes the chain, never q).
+    /// The joint motions of every measurement (x changes the chain, never q), and
+    /// its gravity loads when the model is compliant.
     motions: Vec<MeasurementMotions>,
+    /// The gravity field and payload of the compliance model.
+    gravity: Gravity,
+    /// Whether the model deflects (a compliance free or non-zero): then the motions
+    /// are those of q + C(x)·τ, made at every evaluation.
+    compliant: bool,
 }
 
 /// The joint motions of one measurement's configurations ([`Chain::motions`]): the
-/// trigonometry of its joint values, done once instead of at every evaluation.
+/// trigonometry of its joint values, done once instead of at every evaluation; and,
+/// for a compliant model, the gravity loads τ at each configuration.
 #[derive(Debug, Clone)]
 struct MeasurementMotions {
     /// At q.
     a: Vec<JointMotion>,
     /// At the second configuration q_b of a distance measurement (empty otherwise).
     b: Vec<JointMotion>,
+    /// Gravity loads at q (one per joint variable; empty when the model is rigid).
+    load_a: Vec<f64>,
+    /// Gravity loads at q_b (distance measurements of a compliant model).
+    load_b: Vec<f64>,
 }
 
 impl MeasurementMotions {
-    fn of(chain: &Chain, m: &Measurement) -> Self {
+    /// The motions at `m`'s joint values, with the loads on `chain` under `gravity`
+    /// when `gravity` is given (a compliant model).
+    fn of(chain: &Chain, m: &Measurement, gravity: Option<&Gravity>) -> Self {
+        let q_b = match &m.observation {
+            Observation::Distance { q_b, .. } => Some(q_b),
+            _ => None,
+        };
+        let loads = |q: &[f64]| gravity.map_or_else(Vec::new, |g| gravity_torques(chain, q, g));
         MeasurementMotions {
             a: chain.motions(&m.q),
+            b: q_b.map_or_else(Vec::new, |q| chain.motions(q)),
+            load_a: loads(&m.q),
+            load_b: q_b.map_or_else(Vec::new, |q| loads(q)),
+        }
+    }
+
+    /// The motions of a compliant `chain` (corrected) at the deflected joint values of `m`.
+    fn deflected(&self, chain: &Chain, m: &Measurement) -> Self {
+        MeasurementMotions {
+            a: chain.motions(&deflect(chain, &m.q, &self.load_a)),
             b: match &m.observation {
-                Observation::Distance { q_b, .. } => chain.motions(q_b),
+                Observation::Distance { q_b, .. } => chain.motions(&deflect(chain, q_b, &self.load_b)),
                 _ => Vec::new(),
             },
+            load_a: self.load_a.clone(),
+            load_b: self.load_b.clone(),
         }
     }
 }
@@ -195,19 +236,53 @@ impl CalibrationProblem {
             MeasurementKind::Distance => 1,
         };
         let nominal = Chain::new(&robot);
-        Ok(CalibrationProblem {
-            motions: dataset
-                .measurements
-                .iter()
-                .map(|m| MeasurementMotions::of(&nominal, m))
-                .collect(),
+        let problem = CalibrationProblem {
+            motions: Vec::new(),
+            compliant: layout.has_compliance() || robot.is_compliant(),
+            gravity: Gravity::default(),
             nominal,
             robot,
             layout,
             dataset,
             weights,
             rows_per_measurement,
-        })
+        };
+        Ok(problem.with_gravity(Gravity::default()))
+    }
+
+    /// The problem with the compliance model's gravity field and payload `gravity`
+    /// (the default: g along −z of the base, no payload). The loads are computed here,
+    /// once, when the model is compliant.
+    pub fn with_gravity(mut self, gravity: Gravity) -> Self {
+        let loads = self.compliant.then_some(&gravity);
+        self.motions = self
+            .dataset
+            .measurements
+            .iter()
+            .map(|m| MeasurementMotions::of(&self.nominal, m, loads))
+            .collect();
+        self.gravity = gravity;
+        self
+    }
+
+    /// The gravity field and payload of the compliance model.
+    pub fn gravity(&self) -> &Gravity {
+        &self.gravity
+    }
+
+    /// The motions of measurement `m` for the corrected `chain`: the cached ones of a
+    /// rigid model, those at the deflected joint values of a compliant one.
+    fn motions_of<'a>(
+        &self,
+        chain: &Chain,
+        m: &Measurement,
+        cached: &'a MeasurementMotions,
+    ) -> std::borrow::Cow<'a, MeasurementMotions> {
+        if self.compliant {
+            std::borrow::Cow::Owned(cached.deflected(chain, m))
+        } else {
+            std::borrow::Cow::Borrowed(cached)
+        }
     }
 
     /// The model being corrected (x = 0).
@@ -266,6 +341,7 @@ impl CalibrationProblem {
             .map(|k| match self.layout.slot(k) {
                 (None, c) if c < 3 => Slot::BaseTranslation(c),
                 (None, c) => Slot::BaseRotation(pry_rate_matrix(&chain.base_pry).column(c - 3).into()),
+                (Some(m), 6) => Slot::Compliance(link_of[m]),
                 (Some(m), c) if c < 3 => Slot::LinkTranslation(link_of[m], c),
                 (Some(m), c) => {
                     let link = link_of[m];
@@ -318,12 +394,13 @@ impl CalibrationProblem {
         }
     }
 
-    /// The sensitivities of all free parameters (their [`Self::slots`]) at joint values q.
+    /// The sensitivities of all free parameters (their [`Self::slots`]) at joint values q
+    /// (given by their `motions`), with the gravity `loads` at q for the compliances.
     fn sensitivities(
         &self,
         chain: &Chain,
         slots: &[Slot],
-        motions: &[JointMotion],
+        (motions, loads): (&[JointMotion], &[f64]),
         frames: &mut Vec<LinkFrame>,
         out: &mut Vec<Sensitivity>,
     ) -> Pose {
@@ -339,6 +416,15 @@ impl CalibrationProblem {
             }
             Slot::LinkRotation(link, axis) => {
                 Sensitivity::rotation(frames[link].parent_rotation * axis, frames[link].origin)
+            }
+            Slot::Compliance(link) => {
+                // ∂FK/∂c_j = τ_j ∂FK/∂q_j: the joint's own motion, scaled by its load.
+                let l = &chain.links[link];
+                let axis: Vector3<f64> = frames[link].rotation.column(2) * loads[l.q_offset];
+                match l.joint {
+                    JointType::Prismatic => Sensitivity::translation(axis),
+                    _ => Sensitivity::rotation(axis, frames[link].origin),
+                }
             }
         }));
         tip
@@ -369,7 +455,7 @@ impl Residuals for CalibrationProblem {
             self.measurement_residual(
                 &chain,
                 m,
-                motions,
+                &self.motions_of(&chain, m, motions),
                 &mut r.as_mut_slice()[i * rows..(i + 1) * rows],
             );
         }
@@ -418,7 +504,8 @@ impl CalibrationProblem {
             block[at + 2] = v.z;
         };
         let Scratch { frames, sens, sens_b } = scratch;
-        let tip = self.sensitivities(chain, slots, &motions.a, frames, sens);
+        let motions = self.motions_of(chain, m, motions);
+        let tip = self.sensitivities(chain, slots, (&motions.a, &motions.load_a), frames, sens);
         match &m.observation {
             Observation::Position(_) => {
                 for (column, s) in sens.iter().enumerate() {
@@ -442,7 +529,7 @@ impl CalibrationProblem {
                 }
             }
             Observation::Distance { .. } => {
-                let tip_b = self.sensitivities(chain, slots, &motions.b, frames, sens_b);
+                let tip_b = self.sensitivities(chain, slots, (&motions.b, &motions.load_b), frames, sens_b);
                 let d = tip.position - tip_b.position;
                 let n = d.norm();
                 let u = if n > 0.0 { d / n } else { Vector3::zeros() };
@@ -505,6 +592,7 @@ impl Merit for CalibrationProblem {
         let mut total = 0.0;
         for (m, motions) in self.dataset.measurements.iter().zip(&self.motions) {
             let w1 = self.position_weight(m);
+            let motions = self.motions_of(&chain, m, motions);
             let tip = chain.tip_with_motions(&motions.a);
             total += match &m.observation {
                 Observation::Position(p) => w1 * (tip.position - p).norm(),

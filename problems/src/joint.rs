@@ -45,6 +45,13 @@ impl JointType {
         }
     }
 
+    /// Whether the joint can carry a compliance (docs/model.md): a single-variable joint,
+    /// revolute (about its axis) or prismatic (along it); the multi-variable joints and
+    /// `fixed` cannot.
+    pub fn has_compliance(self) -> bool {
+        matches!(self, JointType::Revolute | JointType::Prismatic)
+    }
+
     /// Name as in robot files.
     pub fn as_str(self) -> &'static str {
         match self {

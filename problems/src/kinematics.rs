@@ -6,7 +6,8 @@
 
 use crate::joint::JointType;
 use crate::params::ModelErrors;
-use crate::robot::Robot;
+use crate::gravity::{deflect, gravity_torques, is_compliant, Gravity};
+use crate::robot::{Inertial, Robot};
 use crate::rotation::pry_matrix;
 use nalgebra::{Matrix3, Vector3};
 
@@ -35,6 +36,10 @@ pub struct Link {
     pub static_rotation: Matrix3<f64>,
     /// The PRY angles θ_s behind R_s (for Φ(θ_s) in Jacobians).
     pub pry: Vector3<f64>,
+    /// The joint's compliance ([`crate::robot::Module::compliance`]).
+    pub compliance: f64,
+    /// The module's mass properties, for the gravity loads ([`crate::gravity`]).
+    pub inertial: Option<Inertial>,
 }
 
 /// The chain prepared for evaluation: static rotations computed once.
@@ -172,6 +177,8 @@ impl Chain {
                         body: m.body,
                         static_rotation: pry_matrix(&m.pry),
                         pry: m.pry,
+                        compliance: m.compliance,
+                        inertial: m.inertial,
                     }
                 })
                 .collect(),
@@ -181,7 +188,8 @@ impl Chain {
     /// The chain of `errors.apply(robot)` (Eq. 4.28–4.29) when `self` is the chain of
     /// `robot`: equal to `Chain::new(&errors.apply(robot))` (the same sums and PRY
     /// matrices), without cloning the robot — the calibration residual builds one per
-    /// evaluation. `errors` has one entry per module of the robot.
+    /// evaluation. `errors` has one entry per module of the robot. (A compliance is
+    /// added as it is here; [`ModelErrors::apply`] clamps the robot's at 0.)
     pub fn corrected(&self, errors: &ModelErrors) -> Chain {
         let split = |e: &[f64; 6]| (Vector3::new(e[0], e[1], e[2]), Vector3::new(e[3], e[4], e[5]));
         let mut chain = self.clone();
@@ -194,6 +202,7 @@ impl Chain {
             link.body += db;
             link.pry += dt;
             link.static_rotation = pry_matrix(&link.pry);
+            link.compliance += errors.compliance[link.module];
         }
         chain
     }
@@ -202,6 +211,17 @@ impl Chain {
     /// `q` must have the robot's number of joint variables.
     pub fn tip(&self, q: &[f64]) -> Pose {
         self.walk(|link, _| link.motion(q), |_| ())
+    }
+
+    /// The tip pose at measured joint values q of the robot loaded by `gravity`: at
+    /// q + C·τ(q) ([`crate::gravity`]), the loads τ those of this chain; [`Self::tip`]
+    /// when no joint is compliant.
+    pub fn loaded_tip(&self, q: &[f64], gravity: &Gravity) -> Pose {
+        if is_compliant(self) {
+            self.tip(&deflect(self, q, &gravity_torques(self, q, gravity)))
+        } else {
+            self.tip(q)
+        }
     }
 
     /// The joint motions of every link (chain order) at joint values q, for

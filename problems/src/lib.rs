@@ -9,6 +9,7 @@
 pub mod accuracy;
 pub mod builtin;
 pub mod calibration;
+pub mod gravity;
 pub mod io;
 pub mod joint;
 pub mod kinematics;

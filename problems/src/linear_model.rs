@@ -187,7 +187,10 @@ impl<'a> RobotLinearModel<'a> {
     /// The model of `problem` started at its robot corrected by `x0`, in variant
     /// `config`. Fails when `x0` has the wrong length, when the full-pose error
     /// model is asked of data without orientation (position or distance data), or
-    /// when three-point data cannot give a pose (no target, collinear target points).
+    /// when three-point data cannot give a pose (no target, collinear target points),
+    /// and for a model with joint compliance (free or in the robot): the thesis's
+    /// method is geometric (ch. 4), and its corrections of the static rotations
+    /// (Eq. 4.30) have no counterpart for a compliance.
     pub fn new(
         problem: &'a CalibrationProblem,
         x0: &Vector,
@@ -199,6 +202,13 @@ impl<'a> RobotLinearModel<'a> {
                 expected: layout.len(),
                 got: x0.len(),
             });
+        }
+        if layout.has_compliance() || problem.robot().is_compliant() {
+            return Err(ProblemError::Evaluation(
+                "the thesis's linear method (pseudo-inverse, ch. 4) is geometric: it cannot identify joint \
+                 compliances or evaluate a compliant robot; use lm or another back end"
+                    .into(),
+            ));
         }
         let nominal = Chain::new(problem.robot());
         let chain = Chain::new(&problem.corrected_robot(x0));

@@ -1,6 +1,7 @@
 //! The error parameters Δg (Eq. 4.2b): six per module — Δx, Δy, Δz added to the
 //! static body vector (Eq. 4.28) and Δp, Δr, Δs added to the static PRY angles
-//! (Eq. 4.29) — and optionally six for the base. Any of them can be fixed; the free
+//! (Eq. 4.29) — and optionally six for the base, and one joint compliance per module
+//! (`m3.c`, docs/model.md, [`crate::gravity`]). Any of them can be fixed; the free
 //! ones form the parameter vector the solvers see, each with a name (`m2.dy`,
 //! `base.yaw`) so that every report can name it.
 
@@ -10,6 +11,11 @@ use nalgebra::Vector3;
 
 /// Suffixes of a module's six parameters, in Δg order (Eq. 4.2b).
 pub const MODULE_SUFFIXES: [&str; 6] = ["dx", "dy", "dz", "dp", "dr", "ds"];
+/// Suffix of a module's compliance parameter (`m3.c`).
+pub const COMPLIANCE_SUFFIX: &str = "c";
+/// Group of the compliance parameters (bounds per group, `--group-bounds`).
+pub const COMPLIANCE_GROUP: &str = "compliance";
+
 /// Names of the base's six parameters (position, then PRY).
 pub const BASE_NAMES: [&str; 6] = [
     "base.x",
@@ -20,13 +26,16 @@ pub const BASE_NAMES: [&str; 6] = [
     "base.yaw",
 ];
 
-/// The full error set: six per module (listed order) and six for the base.
+/// The full error set: six per module (listed order), six for the base, and a
+/// compliance change per module.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ModelErrors {
     /// Base [Δx, Δy, Δz, Δpitch, Δroll, Δyaw] (m, rad).
     pub base: [f64; 6],
     /// Per module [Δx, Δy, Δz, Δp, Δr, Δs] (m, rad).
     pub modules: Vec<[f64; 6]>,
+    /// Per module, the change Δc of its joint's compliance (rad/N·m or m/N).
+    pub compliance: Vec<f64>,
 }
 
 impl ModelErrors {
@@ -35,26 +44,33 @@ impl ModelErrors {
         ModelErrors {
             base: [0.0; 6],
             modules: vec![[0.0; 6]; modules],
+            compliance: vec![0.0; modules],
         }
     }
 
     /// The robot with these errors applied: b_s += Δb (Eq. 4.28), θ_s += Δθ (Eq. 4.29),
-    /// and likewise for the base.
+    /// and likewise for the base; c += Δc, clamped at 0 (a joint is at most rigid: an
+    /// unbounded fit can estimate a compliance slightly below 0, which stays in the
+    /// estimates but not in the robot).
     pub fn apply(&self, robot: &Robot) -> Robot {
         let mut out = robot.clone();
         let split = |e: &[f64; 6]| (Vector3::new(e[0], e[1], e[2]), Vector3::new(e[3], e[4], e[5]));
         let (dp, dt) = split(&self.base);
         out.base.position += dp;
         out.base.orientation += dt;
-        for (module, e) in out.modules.iter_mut().zip(&self.modules) {
+        for ((module, e), dc) in out.modules.iter_mut().zip(&self.modules).zip(&self.compliance) {
             let (db, dt) = split(e);
             module.body += db;
             module.pry += dt;
+            if *dc != 0.0 {
+                module.compliance = (module.compliance + dc).max(0.0);
+            }
         }
         out
     }
 
-    /// Every parameter with its name (base first when `with_base`).
+    /// Every parameter with its name (base first when `with_base`), then the non-zero
+    /// compliance changes (`m3.c`).
     pub fn named(&self, with_base: bool) -> Vec<(String, f64)> {
         let mut out = Vec::new();
         if with_base {
@@ -68,18 +84,25 @@ impl ModelErrors {
                     .map(|(s, v)| (format!("m{}.{s}", i + 1), *v)),
             );
         }
+        for (i, c) in self.compliance.iter().enumerate().filter(|(_, c)| **c != 0.0) {
+            out.push((format!("m{}.{COMPLIANCE_SUFFIX}", i + 1), *c));
+        }
         out
     }
 }
 
 /// The index space of every error parameter of a robot: 0..6 the base
-/// ([`BASE_NAMES`]), then six per module in listed order ([`MODULE_SUFFIXES`]).
+/// ([`BASE_NAMES`]), then six per module in listed order ([`MODULE_SUFFIXES`]), then
+/// one compliance per module (6 + 6M + m, `m<m+1>.c`).
 /// Knows the modules' names, so that a parameter can be named `m4.ds` or by its
-/// module's name, `arm_3_joint.ds` (docs/robot-toml.md).
+/// module's name, `arm_3_joint.ds` (docs/robot-toml.md), and which joints can have a
+/// compliance (revolute and prismatic ones).
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct ParameterSpace {
     /// The modules' names (listed order), where they have one.
     module_names: Vec<Option<String>>,
+    /// Whether each module's joint can have a compliance.
+    compliant: Vec<bool>,
 }
 
 impl ParameterSpace {
@@ -87,6 +110,7 @@ impl ParameterSpace {
     pub fn unnamed(modules: usize) -> Self {
         ParameterSpace {
             module_names: vec![None; modules],
+            compliant: vec![false; modules],
         }
     }
 
@@ -94,6 +118,7 @@ impl ParameterSpace {
     pub fn of(robot: &Robot) -> Self {
         ParameterSpace {
             module_names: robot.modules.iter().map(|m| m.names.name.clone()).collect(),
+            compliant: robot.modules.iter().map(|m| m.joint.has_compliance()).collect(),
         }
     }
 
@@ -107,17 +132,54 @@ impl ParameterSpace {
         6 + 6 * m + k
     }
 
-    /// Every full index: the base's when `with_base`, then every module's.
+    /// Full index of module `m`'s compliance (0-based).
+    pub fn compliance_index(&self, m: usize) -> usize {
+        6 + 6 * self.modules() + m
+    }
+
+    /// Every geometric full index: the base's when `with_base`, then every module's.
     pub fn all(&self, with_base: bool) -> Vec<usize> {
         (if with_base { 0 } else { 6 }..6 + 6 * self.modules()).collect()
     }
 
-    /// The canonical name of full index `index` (`base.yaw`, `m2.dy`).
-    pub fn name(&self, index: usize) -> String {
+    /// The full indices of the compliances of every module whose joint can have one.
+    pub fn compliances(&self) -> Vec<usize> {
+        (0..self.modules())
+            .filter(|&m| self.compliant[m])
+            .map(|m| self.compliance_index(m))
+            .collect()
+    }
+
+    /// The module of a compliance index, if `index` is one.
+    pub fn compliance_module(&self, index: usize) -> Option<usize> {
+        let first = 6 + 6 * self.modules();
+        (index >= first).then(|| index - first)
+    }
+
+    /// The module (0-based) of a module or compliance index; `None` for the base.
+    fn module_of(&self, index: usize) -> Option<usize> {
+        match self.compliance_module(index) {
+            Some(m) => Some(m),
+            None => (index >= 6).then(|| (index - 6) / 6),
+        }
+    }
+
+    /// The suffix of full index `index` (`dy`, `c`; the base's: `x` … `yaw`).
+    fn suffix(&self, index: usize) -> &'static str {
         if index < 6 {
-            BASE_NAMES[index].to_string()
+            BASE_NAMES[index].split_once('.').map_or("", |(_, s)| s)
+        } else if self.compliance_module(index).is_some() {
+            COMPLIANCE_SUFFIX
         } else {
-            format!("m{}.{}", (index - 6) / 6 + 1, MODULE_SUFFIXES[(index - 6) % 6])
+            MODULE_SUFFIXES[(index - 6) % 6]
+        }
+    }
+
+    /// The canonical name of full index `index` (`base.yaw`, `m2.dy`, `m3.c`).
+    pub fn name(&self, index: usize) -> String {
+        match self.module_of(index) {
+            None => BASE_NAMES[index].to_string(),
+            Some(m) => format!("m{}.{}", m + 1, self.suffix(index)),
         }
     }
 
@@ -125,8 +187,20 @@ impl ParameterSpace {
     /// canonical name.
     pub fn alias(&self, index: usize) -> String {
         match self.module_name(index) {
-            Some(module) => format!("{module}.{}", MODULE_SUFFIXES[(index - 6) % 6]),
+            Some(module) => format!("{module}.{}", self.suffix(index)),
             None => self.name(index),
+        }
+    }
+
+    /// The group of full index `index`: `length` (Δx, Δy, Δz and the base position),
+    /// `angle` (PRY parts) or [`COMPLIANCE_GROUP`].
+    pub fn group(&self, index: usize) -> &'static str {
+        if self.compliance_module(index).is_some() {
+            COMPLIANCE_GROUP
+        } else if (index % 6) < 3 {
+            "length"
+        } else {
+            "angle"
         }
     }
 
@@ -140,9 +214,7 @@ impl ParameterSpace {
     }
 
     fn module_name(&self, index: usize) -> Option<&str> {
-        (index >= 6)
-            .then(|| self.module_names[(index - 6) / 6].as_deref())
-            .flatten()
+        self.module_of(index).and_then(|m| self.module_names[m].as_deref())
     }
 
     /// The module (0-based) of a parameter-name group: `m4`, or a module's name.
@@ -156,19 +228,18 @@ impl ParameterSpace {
 
     /// Whether full index `index` matches `pattern`: a name (`m2.dz`, `base.yaw`,
     /// `arm_3_joint.ds`), a group pattern (`m3.*`, `arm_3_joint.*`, `base.*`) or a
-    /// suffix pattern (`*.dz`, which matches the base's `base.*` names never).
+    /// suffix pattern (`*.dz`, which matches the base's `base.*` names never; `*.c`,
+    /// every compliance).
     pub fn matches(&self, pattern: &str, index: usize) -> bool {
         let Some((group, suffix)) = pattern.split_once('.') else {
             return false;
         };
-        let name = self.name(index);
-        let own_suffix = name.split_once('.').map_or("", |(_, s)| s);
         let group_matches = match group {
             "*" => true,
             "base" => index < 6,
-            _ => index >= 6 && self.module_of_group(group) == Some((index - 6) / 6),
+            _ => index >= 6 && self.module_of_group(group) == self.module_of(index),
         };
-        group_matches && (suffix == "*" || suffix == own_suffix)
+        group_matches && (suffix == "*" || suffix == self.suffix(index))
     }
 
     /// The full indices among `candidates` that `pattern` matches; an error names the
@@ -182,12 +253,16 @@ impl ParameterSpace {
         if found.is_empty() {
             let named = self.module_names.iter().flatten().next();
             return Err(format!(
-                "{option} '{pattern}' matches no parameter (names are like m1.dx … m{}.ds{}{}; patterns m2.*, *.dz)",
+                "{option} '{pattern}' matches no parameter (names are like m1.dx … m{}.ds{}{}{}; patterns m2.*, *.dz)",
                 self.modules(),
                 if candidates.first().is_some_and(|&i| i < 6) {
                     ", base.x … base.yaw"
                 } else {
                     ""
+                },
+                match candidates.iter().find_map(|&i| self.compliance_module(i)) {
+                    Some(m) => format!(", compliances m{}.c", m + 1),
+                    None => String::new(),
                 },
                 named.map(|n| format!(", or by module name: {n}.ds")).unwrap_or_default()
             ));
@@ -225,7 +300,7 @@ impl ParameterLayout {
     /// The parameters of full indices `free` of `space` (sorted and deduplicated).
     pub fn from_indices(space: ParameterSpace, free: impl IntoIterator<Item = usize>) -> Self {
         let free: std::collections::BTreeSet<usize> = free.into_iter().collect();
-        debug_assert!(free.iter().all(|&i| i < 6 + 6 * space.modules()));
+        debug_assert!(free.iter().all(|&i| i < 6 + 7 * space.modules()));
         ParameterLayout {
             space,
             free: free.into_iter().collect(),
@@ -267,23 +342,35 @@ impl ParameterLayout {
         self.free.iter().any(|&i| i < 6)
     }
 
-    /// For each free parameter: Some((module, component)) or None for the base with its component.
+    /// Free parameter k as a geometric slot: Some((module, component)) or None for the
+    /// base with its component; for a compliance, `(Some(module), 6)` ([`Self::compliance_of`]).
     pub fn slot(&self, k: usize) -> (Option<usize>, usize) {
         let i = self.free[k];
-        if i < 6 {
-            (None, i)
-        } else {
-            (Some((i - 6) / 6), (i - 6) % 6)
+        match self.space.compliance_module(i) {
+            Some(m) => (Some(m), 6),
+            None if i < 6 => (None, i),
+            None => (Some((i - 6) / 6), (i - 6) % 6),
         }
     }
 
-    /// Names and groups (`length` for Δx, Δy, Δz; `angle` for the PRY parts).
+    /// The module whose compliance free parameter k is, if it is one.
+    pub fn compliance_of(&self, k: usize) -> Option<usize> {
+        self.space.compliance_module(self.free[k])
+    }
+
+    /// Whether any compliance is free.
+    pub fn has_compliance(&self) -> bool {
+        (0..self.len()).any(|k| self.compliance_of(k).is_some())
+    }
+
+    /// Names and groups (`length` for Δx, Δy, Δz; `angle` for the PRY parts;
+    /// `compliance`).
     pub fn parameters(&self) -> Vec<ParameterInfo> {
         self.free
             .iter()
             .map(|&i| ParameterInfo {
                 name: self.space.name(i),
-                group: if (i % 6) < 3 { "length" } else { "angle" }.to_string(),
+                group: self.space.group(i).to_string(),
             })
             .collect()
     }
@@ -291,11 +378,11 @@ impl ParameterLayout {
     /// The full error set of a free-parameter vector (fixed parameters zero).
     pub fn errors(&self, x: &Vector) -> ModelErrors {
         let mut e = ModelErrors::zero(self.modules());
-        for (k, &i) in self.free.iter().enumerate() {
-            if i < 6 {
-                e.base[i] = x[k];
-            } else {
-                e.modules[(i - 6) / 6][(i - 6) % 6] = x[k];
+        for k in 0..self.len() {
+            match self.slot(k) {
+                (None, c) => e.base[c] = x[k],
+                (Some(m), 6) => e.compliance[m] = x[k],
+                (Some(m), c) => e.modules[m][c] = x[k],
             }
         }
         e
@@ -305,12 +392,10 @@ impl ParameterLayout {
     pub fn vector(&self, e: &ModelErrors) -> Vector {
         Vector::from_iterator(
             self.free.len(),
-            self.free.iter().map(|&i| {
-                if i < 6 {
-                    e.base[i]
-                } else {
-                    e.modules[(i - 6) / 6][(i - 6) % 6]
-                }
+            (0..self.len()).map(|k| match self.slot(k) {
+                (None, c) => e.base[c],
+                (Some(m), 6) => e.compliance[m],
+                (Some(m), c) => e.modules[m][c],
             }),
         )
     }

@@ -37,6 +37,10 @@ pub struct Module {
     pub inertial: Option<Inertial>,
     /// The joint's effort and velocity limits (URDF `<limit effort velocity>`), if known.
     pub drive: Option<Drive>,
+    /// Compliance c of the joint under the static gravity load (docs/model.md): the joint
+    /// deflects by δq = c·τ (rad/N·m for revolute, m/N for prismatic joints); 0 is rigid.
+    /// Only revolute and prismatic joints have one ([`JointType::has_compliance`]).
+    pub compliance: f64,
 }
 
 impl Default for Module {
@@ -51,6 +55,7 @@ impl Default for Module {
             names: ModuleNames::default(),
             inertial: None,
             drive: None,
+            compliance: 0.0,
         }
     }
 }
@@ -186,6 +191,11 @@ impl Robot {
             .iter()
             .flat_map(|m| m.limits.iter().copied())
             .collect()
+    }
+
+    /// Whether any module has a non-zero compliance (the model of docs/model.md deflects).
+    pub fn is_compliant(&self) -> bool {
+        self.modules.iter().any(|m| m.compliance != 0.0)
     }
 
     /// Module indices (0-based, listed order) in chain order from the base: the

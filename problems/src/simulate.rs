@@ -7,6 +7,7 @@
 //! errors, then identification poses, then validation poses — so that a seed gives
 //! the same dataset on every machine.
 
+use crate::gravity::{loaded_links, Gravity};
 use crate::kinematics::Chain;
 use crate::measurement::{Dataset, Measurement, MeasurementKind, Observation};
 use crate::params::ModelErrors;
@@ -43,6 +44,17 @@ pub struct SimulationSpec {
     pub noise: Noise,
     /// Random seed.
     pub seed: u64,
+}
+
+/// The compliance model of a simulation (docs/model.md): compliances drawn into the
+/// true robot and the gravity that loads it.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ComplianceSpec {
+    /// σ of the injected compliances c = |N(0, σ²)| (rad/N·m, m/N) on every revolute
+    /// and prismatic joint with mass at or after it; 0: none.
+    pub sigma: f64,
+    /// Gravity and payload.
+    pub gravity: Gravity,
 }
 
 /// A simulated calibration case.
@@ -121,26 +133,27 @@ const MAX_DISTANCE_DRAWS: usize = 64;
 /// Fails only when `MAX_DISTANCE_DRAWS` noisy distances were all negative.
 pub fn measure(
     truth: &Robot,
-    chain: &Chain,
+    (chain, gravity): (&Chain, &Gravity),
     kind: MeasurementKind,
     noise: Noise,
     rng: &mut ChaCha8Rng,
 ) -> Result<Measurement, String> {
     let q = random_joint_values(truth, rng);
-    measure_at(truth, chain, kind, noise, q, rng)
+    measure_at(truth, (chain, gravity), kind, noise, q, rng)
 }
 
 /// [`measure`] at the given joint values `q` (a measurement plan's posture); the
-/// second configuration of a distance is still drawn.
+/// second configuration of a distance is still drawn. A compliant true robot is
+/// measured with its joints deflected under `gravity` ([`Chain::loaded_tip`]).
 pub fn measure_at(
     truth: &Robot,
-    chain: &Chain,
+    (chain, gravity): (&Chain, &Gravity),
     kind: MeasurementKind,
     noise: Noise,
     q: Vec<f64>,
     rng: &mut ChaCha8Rng,
 ) -> Result<Measurement, String> {
-    let tip = chain.tip(&q);
+    let tip = chain.loaded_tip(&q, gravity);
     let observation = match kind {
         MeasurementKind::Position => Observation::Position(tip.position + gaussian3(rng, noise.position)),
         MeasurementKind::Pose => Observation::Pose {
@@ -161,7 +174,7 @@ pub fn measure_at(
         }
         MeasurementKind::Distance => {
             let q_b = random_joint_values(truth, rng);
-            let exact = (tip.position - chain.tip(&q_b).position).norm();
+            let exact = (tip.position - chain.loaded_tip(&q_b, gravity).position).norm();
             let distance = (0..MAX_DISTANCE_DRAWS)
                 .map(|_| exact + gaussian(rng, noise.position))
                 .find(|d| *d >= 0.0)
@@ -199,6 +212,7 @@ fn finite(sim: &Simulation) -> bool {
             }
     };
     errors
+        && all(&sim.errors.compliance)
         && [&sim.data, &sim.validation]
             .iter()
             .all(|d| d.measurements.iter().all(measurement))
@@ -207,11 +221,25 @@ fn finite(sim: &Simulation) -> bool {
 /// Simulate a calibration case for `nominal`. With `errors = None` they are drawn
 /// from N(0, σ²); given errors (e.g. Table 6.3) are used as they are. Limits whose
 /// width is not finite, and a case with a number that is not finite (σ so large that
-/// the kinematics overflow), are errors.
+/// the kinematics overflow), are errors. A rigid truth ([`simulate_compliant`] adds
+/// compliances).
 pub fn simulate(
     nominal: &Robot,
     errors: Option<ModelErrors>,
     spec: &SimulationSpec,
+) -> Result<Simulation, String> {
+    simulate_compliant(nominal, errors, spec, &ComplianceSpec::default())
+}
+
+/// [`simulate`] with compliances c = |N(0, σ²)| drawn (after the geometric errors,
+/// from the same generator) for every revolute and prismatic joint that carries a
+/// mass, and every compliant joint of the truth deflected under `compliance.gravity`.
+/// A σ > 0 on a robot whose joints carry no mass is an error.
+pub fn simulate_compliant(
+    nominal: &Robot,
+    errors: Option<ModelErrors>,
+    spec: &SimulationSpec,
+    compliance: &ComplianceSpec,
 ) -> Result<Simulation, String> {
     if spec.kind == MeasurementKind::ThreePoint && nominal.target.is_none() {
         return Err("three-point measurements need a [target] in the robot file".into());
@@ -227,18 +255,37 @@ pub fn simulate(
     }
     check_limits(nominal)?;
     let mut rng = ChaCha8Rng::seed_from_u64(spec.seed);
-    let errors = match errors {
+    let mut errors = match errors {
         Some(e) => e,
         None => random_errors(nominal, spec.error_sigma, spec.base_errors, &mut rng),
     };
+    if compliance.sigma > 0.0 {
+        let chain = Chain::new(nominal);
+        let loaded = loaded_links(&chain, &compliance.gravity);
+        let mut any = false;
+        for (link, carries) in chain.links.iter().zip(loaded) {
+            if link.joint.has_compliance() && carries {
+                errors.compliance[link.module] = gaussian(&mut rng, compliance.sigma).abs();
+                any = true;
+            }
+        }
+        if !any {
+            return Err(format!(
+                "robot '{}' has no mass properties on its revolute or prismatic joints (mass/com keys in the \
+                 robot TOML, <inertial> in the URDF) or payload: no gravity load for compliances",
+                nominal.name
+            ));
+        }
+    }
     let truth = errors.apply(nominal);
     let chain = Chain::new(&truth);
+    let gravity = &compliance.gravity;
     let draw = |count: usize, name: &str, rng: &mut ChaCha8Rng| -> Result<Dataset, String> {
         Ok(Dataset {
             kind: spec.kind,
             name: name.to_string(),
             measurements: (0..count)
-                .map(|_| measure(&truth, &chain, spec.kind, spec.noise, rng))
+                .map(|_| measure(&truth, (&chain, gravity), spec.kind, spec.noise, rng))
                 .collect::<Result<_, _>>()?,
         })
     };

@@ -48,6 +48,7 @@ struct ModuleFile {
     com: Option<Spanned<Vec<f64>>>,
     effort: Option<Spanned<f64>>,
     velocity: Option<Spanned<f64>>,
+    compliance: Option<Spanned<f64>>,
 }
 
 #[derive(Deserialize)]
@@ -256,6 +257,18 @@ pub fn parse(text: &str, file: &str) -> Result<Robot, InputError> {
                 ))
             }
         };
+        let compliance = positive(&m.compliance, "compliance")?.unwrap_or(0.0);
+        if compliance != 0.0 && !joint.has_compliance() {
+            let span = m.compliance.as_ref().map_or(spanned.span(), |c| c.span());
+            return Err(check.error(
+                span,
+                &field("compliance"),
+                format!(
+                    "a {} joint has no compliance (only revolute and prismatic joints do)",
+                    joint.as_str()
+                ),
+            ));
+        }
         if let Some(name) = &m.name {
             if let Some(before) = names.insert(name.get_ref().clone(), i + 1) {
                 return Err(check.error(
@@ -281,6 +294,7 @@ pub fn parse(text: &str, file: &str) -> Result<Robot, InputError> {
             },
             inertial,
             drive,
+            compliance,
         });
     }
     let target = match &parsed.target {
@@ -402,6 +416,8 @@ struct ModuleOut<'a> {
     mass: Option<f64>,
     #[serde(skip_serializing_if = "Option::is_none")]
     com: Option<[f64; 3]>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    compliance: Option<f64>,
 }
 
 #[derive(Serialize)]
@@ -465,6 +481,7 @@ pub fn write(robot: &Robot) -> String {
                 velocity: m.drive.map(|d| d.velocity),
                 mass: m.inertial.map(|i| i.mass),
                 com: m.inertial.map(|i| i.com.into()),
+                compliance: (m.compliance != 0.0).then_some(m.compliance),
             })
             .collect(),
         target: robot.target.as_ref().map(|t| TargetOut {

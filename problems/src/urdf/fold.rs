@@ -263,6 +263,7 @@ pub(crate) fn fold(d: &Description, walk: &Walk) -> Result<(Imported, Layout), I
                 }
                 _ => None,
             }),
+            compliance: 0.0,
         });
     }
     let s_tail = frame_in(n).then(&tail);
