@@ -223,6 +223,7 @@ fn predict_validation(
         v.clone(),
         Weights::default(),
     )
+    .map(|p| p.with_gravity(*problem.gravity()))
     .map_err(|e| e.to_string())
     .and_then(|p| {
         p.jacobian(&Vector::zeros(p.num_params()))

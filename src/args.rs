@@ -4,7 +4,9 @@
 use crate::error::CliError;
 use crate::setup::{Knowledge, LossSpec, ModelPreset, ModelSpec, RobotSource, Unseen, WeightSpec};
 use clap::Args;
+use mrrcal_problems::gravity::Gravity;
 use mrrcal_problems::io::measurements_csv::{AngleUnit, LengthUnit, ReadOptions, RotationFormat};
+use mrrcal_problems::robot::Inertial;
 use mrrcal_problems::three_point::ThreePointMethod;
 use mrrcal_solvers::problem::{Loss, ScaledLoss};
 
@@ -142,6 +144,58 @@ impl Defaults {
     };
 }
 
+/// The gravity load of the compliance model (docs/model.md), shared by the model
+/// options and `simulate`.
+#[derive(Args, Debug, Clone, Default)]
+pub struct GravityArgs {
+    /// A payload for the compliance model: its mass in kg and centre of mass in the tip
+    /// frame in metres, MASS@X,Y,Z (e.g. 1.5@0,0,0.05).
+    #[arg(long, value_name = "MASS@X,Y,Z", allow_hyphen_values = true)]
+    pub payload: Option<String>,
+    /// Gravitational acceleration in the robot's base frame, m/s², X,Y,Z (default
+    /// 0,0,-9.81; also with an unknown measurement frame).
+    #[arg(long, value_name = "X,Y,Z", allow_hyphen_values = true)]
+    pub gravity: Option<String>,
+}
+
+/// Three finite numbers `X,Y,Z`.
+fn triple(text: &str, option: &str, what: &str) -> Result<[f64; 3], CliError> {
+    let bad = || CliError::Usage(format!("{option}: '{text}' is not {what}"));
+    let values: Vec<f64> = text
+        .split(',')
+        .map(|v| v.trim().parse::<f64>().ok().filter(|v| v.is_finite()))
+        .collect::<Option<_>>()
+        .ok_or_else(bad)?;
+    values.try_into().map_err(|_| bad())
+}
+
+impl GravityArgs {
+    /// The gravity field and payload (default: 9.81 m/s² along −z of the base, no payload).
+    pub fn gravity(&self) -> Result<Gravity, CliError> {
+        let mut gravity = Gravity::default();
+        if let Some(text) = &self.gravity {
+            gravity.vector = triple(text, "--gravity", "X,Y,Z in m/s² (e.g. 0,0,-9.81)")?.into();
+        }
+        if let Some(text) = &self.payload {
+            let what = "MASS@X,Y,Z: a mass in kg >= 0 and a centre of mass in the tip frame in m (e.g. 1.5@0,0,0.05)";
+            let bad = || CliError::Usage(format!("--payload: '{text}' is not {what}"));
+            let (mass, com) = text.split_once('@').ok_or_else(bad)?;
+            let mass = mass
+                .trim()
+                .parse::<f64>()
+                .ok()
+                .filter(|m| m.is_finite() && *m >= 0.0)
+                .ok_or_else(bad)?;
+            let com = triple(com, "--payload", what)?;
+            gravity.payload = Some(Inertial {
+                mass,
+                com: com.into(),
+            });
+        }
+        Ok(gravity)
+    }
+}
+
 /// The calibration model, shared by `calibrate`, `analyze`, `compare` and `evaluate`.
 #[derive(Args, Debug, Clone, Default)]
 pub struct ModelArgs {
@@ -202,6 +256,14 @@ pub struct ModelArgs {
     /// measurements' residual norms at the start.
     #[arg(long, value_name = "S", requires = "loss")]
     pub loss_scale: Option<f64>,
+    /// Add the compliance c of every revolute and prismatic joint that carries a mass
+    /// (names m3.c, arm_3_joint.c; docs/model.md): the joint deflects by c·τ under the
+    /// gravity load τ of the masses after it (mass/com keys, URDF <inertial>, --payload).
+    #[arg(long)]
+    pub compliance: bool,
+    /// Gravity and payload of the compliance model.
+    #[command(flatten)]
+    pub load: GravityArgs,
 }
 
 fn choice<T>(
@@ -355,6 +417,7 @@ impl ModelArgs {
             ("tool", self.tool.is_some()),
             ("unseen", self.unseen.is_some() || self.auto_fix),
             ("loss", self.loss.is_some()),
+            ("compliance", self.compliance),
         ] {
             if present {
                 given.insert(setting);
@@ -371,6 +434,8 @@ impl ModelArgs {
             unseen,
             three_point,
             loss,
+            compliance: self.compliance,
+            gravity: self.load.gravity()?,
         })
     }
 }

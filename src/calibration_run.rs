@@ -2,7 +2,7 @@
 //! accuracy before and after — shared by `calibrate` and `compare`.
 
 use crate::setup::SetupRecord;
-use mrrcal_problems::accuracy::{accuracy, Accuracy};
+use mrrcal_problems::accuracy::{accuracy_under, Accuracy};
 use mrrcal_problems::calibration::CalibrationProblem;
 use mrrcal_problems::measurement::Dataset;
 use mrrcal_problems::robot::{Base, CalibrationInfo, FrameTransform, Robot};
@@ -166,8 +166,8 @@ pub fn calibrate_measured(
     let before_robot = problem.corrected_robot(x0);
     let after_robot = problem.corrected_robot(&x);
     let measure = |d: &Dataset| BeforeAfter {
-        before: accuracy(&before_robot, d),
-        after: accuracy(&after_robot, d),
+        before: accuracy_under(&before_robot, d, problem.gravity()),
+        after: accuracy_under(&after_robot, d, problem.gravity()),
     };
     let failed = !record.is_usable();
     Ok(CalibrationRun {

@@ -75,7 +75,9 @@ pub fn errors_under(robot: &Robot, dataset: &Dataset, gravity: &Gravity) -> Vec<
                     orientation: None,
                 },
                 Observation::Distance { q_b, distance } => MeasurementError {
-                    position: vec![((tip.position - chain.loaded_tip(q_b, gravity).position).norm() - distance).abs()],
+                    position: vec![((tip.position - chain.loaded_tip(q_b, gravity).position).norm()
+                        - distance)
+                        .abs()],
                     orientation: None,
                 },
             }

@@ -4,9 +4,9 @@
 //! `R₀ = R_pry(base)`, `p = p_base`; for each module i in chain order:
 //! `Rᵢ = Rᵢ₋₁·R_s,i·R_m,i(qᵢ)`, `p += Rᵢ·(b_s,i + b_m,i(qᵢ))`; the tip pose is `(p, Rₙ)`.
 
+use crate::gravity::{deflect, gravity_torques, is_compliant, Gravity};
 use crate::joint::JointType;
 use crate::params::ModelErrors;
-use crate::gravity::{deflect, gravity_torques, is_compliant, Gravity};
 use crate::robot::{Inertial, Robot};
 use crate::rotation::pry_matrix;
 use nalgebra::{Matrix3, Vector3};

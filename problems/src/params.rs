@@ -214,7 +214,8 @@ impl ParameterSpace {
     }
 
     fn module_name(&self, index: usize) -> Option<&str> {
-        self.module_of(index).and_then(|m| self.module_names[m].as_deref())
+        self.module_of(index)
+            .and_then(|m| self.module_names[m].as_deref())
     }
 
     /// The module (0-based) of a parameter-name group: `m4`, or a module's name.

@@ -55,10 +55,30 @@ fn small_arm() -> Robot {
     robot(
         "small arm",
         vec![
-            module(JointType::Revolute, [0.05, 0.02, 0.3], [10.0, -5.0, 20.0], Some((3.0, [0.01, 0.02, 0.15]))),
-            module(JointType::Prismatic, [0.1, -0.03, 0.05], [80.0, 15.0, -30.0], Some((1.5, [0.02, -0.01, 0.04]))),
-            module(JointType::Revolute, [0.25, 0.0, 0.02], [-70.0, 30.0, 5.0], Some((2.2, [0.12, 0.01, -0.02]))),
-            module(JointType::Revolute, [0.0, 0.04, 0.12], [35.0, -60.0, 45.0], Some((0.8, [0.0, 0.03, 0.06]))),
+            module(
+                JointType::Revolute,
+                [0.05, 0.02, 0.3],
+                [10.0, -5.0, 20.0],
+                Some((3.0, [0.01, 0.02, 0.15])),
+            ),
+            module(
+                JointType::Prismatic,
+                [0.1, -0.03, 0.05],
+                [80.0, 15.0, -30.0],
+                Some((1.5, [0.02, -0.01, 0.04])),
+            ),
+            module(
+                JointType::Revolute,
+                [0.25, 0.0, 0.02],
+                [-70.0, 30.0, 5.0],
+                Some((2.2, [0.12, 0.01, -0.02])),
+            ),
+            module(
+                JointType::Revolute,
+                [0.0, 0.04, 0.12],
+                [35.0, -60.0, 45.0],
+                Some((0.8, [0.0, 0.03, 0.06])),
+            ),
         ],
     )
 }
@@ -80,7 +100,13 @@ fn newton_euler(robot: &Robot, q: &[f64], gravity: &Gravity) -> Vec<f64> {
         let origin = position;
         rotation = rotation * pry_matrix(&m.pry) * rm;
         let (mass, com) = m.inertial.map_or((0.0, Vector3::zeros()), |i| (i.mass, i.com));
-        frames.push((origin, rotation.column(2).into_owned(), origin + rotation * (bm + com), mass, m.joint));
+        frames.push((
+            origin,
+            rotation.column(2).into_owned(),
+            origin + rotation * (bm + com),
+            mass,
+            m.joint,
+        ));
         position += rotation * (m.body + bm);
     }
     let g = gravity.vector;
@@ -138,13 +164,43 @@ fn every_joint_robot() -> Robot {
     let mut r = robot(
         "every joint",
         vec![
-            module(JointType::Revolute, [0.3, 0.05, 0.1], [5.0, -10.0, 15.0], Some((2.0, [0.1, 0.0, 0.05]))),
-            module(JointType::Cylindrical, [0.2, 0.0, 0.05], [90.0, 0.0, 0.0], Some((1.0, [0.05, 0.0, 0.0]))),
-            module(JointType::Prismatic, [0.05, 0.0, 0.1], [0.0, 120.0, 0.0], Some((1.2, [0.0, 0.02, 0.03]))),
+            module(
+                JointType::Revolute,
+                [0.3, 0.05, 0.1],
+                [5.0, -10.0, 15.0],
+                Some((2.0, [0.1, 0.0, 0.05])),
+            ),
+            module(
+                JointType::Cylindrical,
+                [0.2, 0.0, 0.05],
+                [90.0, 0.0, 0.0],
+                Some((1.0, [0.05, 0.0, 0.0])),
+            ),
+            module(
+                JointType::Prismatic,
+                [0.05, 0.0, 0.1],
+                [0.0, 120.0, 0.0],
+                Some((1.2, [0.0, 0.02, 0.03])),
+            ),
             module(JointType::Universal, [0.0, 0.25, 0.0], [0.0, 45.0, -30.0], None),
-            module(JointType::Revolute, [0.1, 0.0, 0.2], [-30.0, 20.0, 10.0], Some((0.9, [0.05, 0.01, 0.0]))),
-            module(JointType::Spherical, [0.0, 0.0, 0.15], [-20.0, 0.0, 60.0], Some((0.4, [0.0, 0.0, 0.05]))),
-            module(JointType::Fixed, [0.02, 0.01, 0.08], [0.0, 0.0, 12.0], Some((0.3, [0.0, 0.0, 0.02]))),
+            module(
+                JointType::Revolute,
+                [0.1, 0.0, 0.2],
+                [-30.0, 20.0, 10.0],
+                Some((0.9, [0.05, 0.01, 0.0])),
+            ),
+            module(
+                JointType::Spherical,
+                [0.0, 0.0, 0.15],
+                [-20.0, 0.0, 60.0],
+                Some((0.4, [0.0, 0.0, 0.05])),
+            ),
+            module(
+                JointType::Fixed,
+                [0.02, 0.01, 0.08],
+                [0.0, 0.0, 12.0],
+                Some((0.3, [0.0, 0.0, 0.02])),
+            ),
         ],
     );
     r.modules[0].compliance = 2e-3;
@@ -203,7 +259,11 @@ fn jacobian_with_free_compliances_matches_central_differences() {
                 "{kind:?}: compliance column {k} is not trivial"
             );
             let err = (column - numeric.column(k)).amax();
-            assert!(err < 1e-5 * scale, "{kind:?} column {k} ({}): {err}", layout.label(k));
+            assert!(
+                err < 1e-5 * scale,
+                "{kind:?} column {k} ({}): {err}",
+                layout.label(k)
+            );
         }
     }
 }
@@ -216,14 +276,20 @@ fn compliance_is_a_residual_change_only_where_joints_carry_mass() {
         m.inertial = None;
     }
     let chain = Chain::new(&bare);
-    assert!(gravity_torques(&chain, &[0.3, 0.1, -0.4, 0.2], &Gravity::default())
-        .iter()
-        .all(|t| *t == 0.0));
+    assert!(
+        gravity_torques(&chain, &[0.3, 0.1, -0.4, 0.2], &Gravity::default())
+            .iter()
+            .all(|t| *t == 0.0)
+    );
     // Gravity along a vertical first axis loads that joint with no torque.
     let mut vertical = small_arm();
     vertical.base.orientation = Vector3::zeros();
     vertical.modules[0].pry = Vector3::zeros();
-    let t = gravity_torques(&Chain::new(&vertical), &[0.3, 0.1, -0.4, 0.2], &Gravity::default());
+    let t = gravity_torques(
+        &Chain::new(&vertical),
+        &[0.3, 0.1, -0.4, 0.2],
+        &Gravity::default(),
+    );
     assert!(t[0].abs() < 1e-12 && t[2].abs() > 0.1, "{t:?}");
 }
 
@@ -249,13 +315,20 @@ fn compliance_names_patterns_and_toml() {
     assert!(text.contains("compliance = 0.00015"), "{text}");
     assert_eq!(text.matches("compliance").count(), 1, "omitted when 0: {text}");
     let back = robot_toml::parse(&text, "r.toml").unwrap();
-    let compliance = |r: &Robot| r.modules.iter().map(|m| (m.compliance, m.inertial)).collect::<Vec<_>>();
+    let compliance = |r: &Robot| {
+        r.modules
+            .iter()
+            .map(|m| (m.compliance, m.inertial))
+            .collect::<Vec<_>>()
+    };
     assert_eq!(compliance(&back), compliance(&arm));
     let negative = text.replace("compliance = 0.00015", "compliance = -1e-3");
     let e = robot_toml::parse(&negative, "r.toml").unwrap_err().to_string();
     assert!(e.contains("r.toml") && e.contains("module[2].compliance"), "{e}");
     let negative_mass = text.replacen("mass = 1.5", "mass = -1.5", 1);
     assert_ne!(negative_mass, text);
-    let e = robot_toml::parse(&negative_mass, "r.toml").unwrap_err().to_string();
+    let e = robot_toml::parse(&negative_mass, "r.toml")
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("module[2].mass") && e.contains("line"), "{e}");
 }

@@ -115,25 +115,37 @@ pub const THESIS_BOUND: f64 = 0.005;
 /// own units.
 pub const DEFAULT_HALF_WIDTHS: [(&str, f64); 2] = [("angle", 0.1), ("length", 0.05)];
 
-/// Half-width of the default box for a group not in [`DEFAULT_HALF_WIDTHS`].
+/// Half-width of the default box for a group not in [`DEFAULT_HALF_WIDTHS`] or
+/// [`DEFAULT_ONE_SIDED_WIDTHS`].
 pub const DEFAULT_HALF_WIDTH: f64 = 1.0;
+
+/// Groups whose parameters only grow from the start, with the width of their default
+/// box `[x0, x0 + width]`: `compliance` (a joint's compliance is ≥ 0 and starts at 0;
+/// 1e-2 rad/N·m is far softer than any real arm's joints, whose compliances are
+/// about 1e-5 to 1e-3).
+pub const DEFAULT_ONE_SIDED_WIDTHS: [(&str, f64); 1] = [("compliance", 1e-2)];
 
 impl Bounds {
     /// The default box: `x0` ± the half-width of each parameter's group
-    /// ([`DEFAULT_HALF_WIDTHS`], else [`DEFAULT_HALF_WIDTH`]). It always holds the start.
+    /// ([`DEFAULT_HALF_WIDTHS`], else [`DEFAULT_HALF_WIDTH`]), or `[x0, x0 + width]`
+    /// for a one-sided group ([`DEFAULT_ONE_SIDED_WIDTHS`]). It always holds the start.
     pub fn default_around(x0: &Vector, params: &[ParameterInfo]) -> Bounds {
-        let half = Vector::from_iterator(
-            params.len(),
-            params.iter().map(|p| {
-                DEFAULT_HALF_WIDTHS
-                    .iter()
-                    .find(|(group, _)| *group == p.group)
-                    .map_or(DEFAULT_HALF_WIDTH, |(_, w)| *w)
-            }),
-        );
+        let width = |table: &[(&str, f64)], p: &ParameterInfo| {
+            table.iter().find(|(group, _)| *group == p.group).map(|(_, w)| *w)
+        };
+        let (below, above): (Vec<f64>, Vec<f64>) = params
+            .iter()
+            .map(|p| match width(&DEFAULT_ONE_SIDED_WIDTHS, p) {
+                Some(w) => (0.0, w),
+                None => {
+                    let w = width(&DEFAULT_HALF_WIDTHS, p).unwrap_or(DEFAULT_HALF_WIDTH);
+                    (w, w)
+                }
+            })
+            .unzip();
         Bounds {
-            lower: x0 - &half,
-            upper: x0 + half,
+            lower: x0 - Vector::from_vec(below),
+            upper: x0 + Vector::from_vec(above),
         }
     }
 }
@@ -164,7 +176,7 @@ impl BoxOverride {
         let group_bounds: String = reader.parse(
             "group-bounds",
             String::new(),
-            "per-group bounds, GROUP=LOWER:UPPER;... (robot groups: length, angle)",
+            "per-group bounds, GROUP=LOWER:UPPER;... (robot groups: length, angle, compliance)",
         )?;
         Ok(BoxOverride {
             lower,

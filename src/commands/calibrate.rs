@@ -11,7 +11,7 @@ use crate::report::residuals;
 use crate::setup::validation::parse_fraction;
 use crate::setup::{prepare, Holdout, Inputs, Knowledge, ModelSpec, Prepared, RobotSource};
 use clap::Args;
-use mrrcal_problems::accuracy::accuracy;
+use mrrcal_problems::accuracy::accuracy_under;
 use mrrcal_problems::io::robot_toml;
 use mrrcal_solvers::options::{parse_assignments, OptionMap};
 use mrrcal_solvers::problem::Residuals;
@@ -150,8 +150,8 @@ pub fn run(args: &CalibrateArgs) -> Result<(), CliError> {
     if let Some(inside) = &prepared.validation_in_range {
         let x = Vector::from_column_slice(&run.record.parameters);
         run.validation_in_range = Some(BeforeAfter {
-            before: accuracy(&problem.corrected_robot(&x0), inside),
-            after: accuracy(&problem.corrected_robot(&x), inside),
+            before: accuracy_under(&problem.corrected_robot(&x0), inside, problem.gravity()),
+            after: accuracy_under(&problem.corrected_robot(&x), inside, problem.gravity()),
         });
     }
     run.uncertainty = uncertainty(

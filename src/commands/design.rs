@@ -170,7 +170,8 @@ pub fn position_jacobian(problem: &CalibrationProblem, postures: &[Vec<f64>]) ->
         data,
         Weights::default(),
     )
-    .map_err(CliError::Usage)?;
+    .map_err(CliError::Usage)?
+    .with_gravity(*problem.gravity());
     p.jacobian(&Vector::zeros(p.num_params()))
         .map_err(|e| CliError::Usage(format!("the validation Jacobian: {e}")))
 }

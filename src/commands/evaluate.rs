@@ -10,7 +10,7 @@ use crate::error::CliError;
 use crate::output::Outputs;
 use crate::setup::{prepare, Inputs, Knowledge, ModelPreset, SetupRecord};
 use clap::Args;
-use mrrcal_problems::accuracy::{accuracy, Accuracy};
+use mrrcal_problems::accuracy::{accuracy_under, Accuracy};
 use mrrcal_problems::registration::apply_world;
 use mrrcal_problems::rotation::pry_matrix;
 use mrrcal_solvers::options::OptionMap;
@@ -146,7 +146,7 @@ pub fn run(args: &EvaluateArgs) -> Result<(), CliError> {
             robot = apply_world(&robot, &(pry_matrix(&f.orientation), f.position));
         }
         let data = crate::inputs::load_dataset(&args.data, &robot, &inputs.columns)?.dataset;
-        let accuracy = accuracy(&robot, &data);
+        let accuracy = accuracy_under(&robot, &data, &args.model.load.gravity()?);
         Evaluation {
             data: data.name.clone(),
             poses: accuracy.count,

@@ -4,6 +4,7 @@ use super::parse_numbers;
 use crate::args::RobotArgs;
 use crate::error::CliError;
 use clap::Args;
+use mrrcal_problems::gravity::Gravity;
 use mrrcal_problems::joint::VariableKind;
 use mrrcal_problems::kinematics::Chain;
 
@@ -40,7 +41,8 @@ pub fn run(args: &FkArgs) -> Result<(), CliError> {
             VariableKind::Length => *v,
         })
         .collect();
-    let pose = Chain::new(&robot).tip(&q);
+    // A compliant robot's joints deflect under the default gravity (docs/model.md).
+    let pose = Chain::new(&robot).loaded_tip(&q, &Gravity::default());
     if !(pose.position.iter().all(|v| v.is_finite()) && pose.rotation.iter().all(|v| v.is_finite())) {
         return Err(CliError::Usage(format!(
             "--q: the tip pose of robot '{}' at these joint values is not finite (the kinematics overflow)",

@@ -1,6 +1,6 @@
 //! `mrrcal simulate`: a seeded calibration dataset (thesis §6 set-up).
 
-use crate::args::RobotArgs;
+use crate::args::{GravityArgs, RobotArgs};
 use crate::calibration_run::VERSION;
 use crate::commands::design::read_postures;
 use crate::commands::{count_in, non_negative, MAX_POSES};
@@ -12,7 +12,7 @@ use mrrcal_problems::io::{measurements_csv, robot_toml};
 use mrrcal_problems::kinematics::Chain;
 use mrrcal_problems::measurement::MeasurementKind;
 use mrrcal_problems::robot::CalibrationInfo;
-use mrrcal_problems::simulate::{measure_at, simulate, Noise, SimulationSpec};
+use mrrcal_problems::simulate::{measure_at, simulate_compliant, ComplianceSpec, Noise, SimulationSpec};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
@@ -50,6 +50,13 @@ pub struct SimulateArgs {
     /// σ of the noise on measured rotations (per axis of a random rotation vector), rad.
     #[arg(long, default_value_t = 0.0)]
     pub noise_rot: f64,
+    /// σ of the joint compliances injected into the true robot, c = |N(0, σ²)| on every
+    /// revolute and prismatic joint that carries a mass (rad/N·m, m/N; docs/model.md).
+    #[arg(long, default_value_t = 0.0)]
+    pub compliance_sigma: f64,
+    /// Gravity and payload that load the true robot's compliant joints.
+    #[command(flatten)]
+    pub load: GravityArgs,
     /// Random seed.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
@@ -127,16 +134,29 @@ pub fn run(args: &SimulateArgs) -> Result<(), CliError> {
         },
         seed: args.seed,
     };
+    let compliance = ComplianceSpec {
+        sigma: non_negative(args.compliance_sigma, "--compliance-sigma")?,
+        gravity: args.load.gravity()?,
+    };
     let date = today()?;
     outputs.check()?;
-    let mut sim = simulate(&robot, errors, &spec).map_err(CliError::Usage)?;
+    let mut sim = simulate_compliant(&robot, errors, &spec, &compliance).map_err(CliError::Usage)?;
     if let Some(postures) = &plan {
         // After the errors and validation poses: the plan's noise from a stream of its own.
         let mut rng = ChaCha8Rng::seed_from_u64(spec.seed.wrapping_add(PLAN_STREAM));
         let chain = Chain::new(&sim.truth);
         sim.data.measurements = postures
             .iter()
-            .map(|q| measure_at(&sim.truth, &chain, kind, spec.noise, q.clone(), &mut rng))
+            .map(|q| {
+                measure_at(
+                    &sim.truth,
+                    (&chain, &compliance.gravity),
+                    kind,
+                    spec.noise,
+                    q.clone(),
+                    &mut rng,
+                )
+            })
             .collect::<Result<_, _>>()
             .map_err(CliError::Usage)?;
     }
@@ -152,6 +172,7 @@ pub fn run(args: &SimulateArgs) -> Result<(), CliError> {
             ("seed".to_string(), spec.seed as f64),
         ]
         .into_iter()
+        .chain((compliance.sigma > 0.0).then(|| ("compliance_sigma".to_string(), compliance.sigma)))
         .collect(),
         date,
         dataset: format!(
@@ -169,6 +190,11 @@ pub fn run(args: &SimulateArgs) -> Result<(), CliError> {
                     .as_deref()
                     .map(|a| format!(" --at {a}"))
                     .unwrap_or_default()
+                + &if compliance.sigma > 0.0 {
+                    format!(" --compliance-sigma {}", compliance.sigma)
+                } else {
+                    String::new()
+                }
         ),
         version: VERSION.into(),
         frame: None,

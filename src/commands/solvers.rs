@@ -2,7 +2,7 @@
 
 use crate::error::CliError;
 use clap::Args;
-use mrrcal_solvers::registry;
+use mrrcal_solvers::{bounds, registry};
 
 /// Arguments of `solvers`.
 #[derive(Args, Debug)]
@@ -27,5 +27,19 @@ pub fn run(args: &SolversArgs) -> Result<(), CliError> {
             .collect();
         crate::outln!("{:<12} {}  [{}]", solver.name, solver.summary, options.join(" "));
     }
+    let boxes: Vec<String> = bounds::DEFAULT_HALF_WIDTHS
+        .iter()
+        .map(|(group, w)| format!("{group} ±{w}"))
+        .chain(
+            bounds::DEFAULT_ONE_SIDED_WIDTHS
+                .iter()
+                .map(|(group, w)| format!("{group} [0, {w}]")),
+        )
+        .collect();
+    crate::outln!(
+        "default box of the bounded back ends, around the start per parameter group: {} (others ±{})",
+        boxes.join(", "),
+        bounds::DEFAULT_HALF_WIDTH
+    );
     Ok(())
 }

@@ -10,6 +10,8 @@ use crate::setup::RobotSource;
 use clap::Args;
 use mrrcal_problems::io::robot_toml;
 use mrrcal_problems::joint::VariableKind;
+use mrrcal_problems::params::ParameterSpace;
+use mrrcal_problems::robot::Robot;
 use mrrcal_problems::urdf;
 use std::path::PathBuf;
 
@@ -143,9 +145,28 @@ pub fn import(args: &ImportUrdfArgs) -> Result<(), CliError> {
     Ok(())
 }
 
-/// Write a robot as URDF: standalone, or the original file patched.
+/// The labels (`m3.c (arm_3_joint.c)`) of the non-zero compliances of `robot`.
+fn compliances(robot: &Robot) -> Vec<String> {
+    let space = ParameterSpace::of(robot);
+    (0..robot.modules.len())
+        .filter(|&m| robot.modules[m].compliance != 0.0)
+        .map(|m| space.alias(space.compliance_index(m)))
+        .collect()
+}
+
+/// Write a robot as URDF: standalone, or the original file patched. URDF has no
+/// joint compliance: a compliant robot's geometry is written with a warning.
 pub fn export(args: &ExportUrdfArgs) -> Result<(), CliError> {
     let robot = RobotSource::Named(args.robot.clone()).load()?;
+    let compliant = compliances(&robot);
+    if !compliant.is_empty() {
+        eprintln!(
+            "warning: {} has joint compliances ({}) that URDF cannot represent: the URDF carries the geometry \
+             only; the compliances stay in the robot TOML",
+            args.robot,
+            compliant.join(", ")
+        );
+    }
     let mut outputs = Outputs::new();
     match &args.urdf {
         Some(original) => {
@@ -185,6 +206,15 @@ pub fn export(args: &ExportUrdfArgs) -> Result<(), CliError> {
 /// Write the joint zero offsets of a calibrated robot as YAML.
 pub fn export_offsets(args: &ExportOffsetsArgs) -> Result<(), CliError> {
     let robot = RobotSource::Named(args.robot.clone()).load()?;
+    let compliant = compliances(&robot);
+    if !compliant.is_empty() {
+        return Err(CliError::Usage(format!(
+            "{}: the calibration also identified compliances {}; a controller's joint offsets cannot carry them \
+             (use the calibrated robot TOML, which has them)",
+            args.robot,
+            compliant.join(", ")
+        )));
+    }
     let yaml = urdf::joint_offsets(&robot, &args.robot)?;
     let mut outputs = Outputs::new();
     outputs.add(&args.out, yaml);

@@ -7,7 +7,7 @@ use crate::compare::metrics::{ParameterError, Reference, ReferenceSource, RunRes
 use crate::compare::study::{derive_seed, Source, Study};
 use crate::error::CliError;
 use crate::setup::prepare_problem;
-use mrrcal_problems::accuracy::{accuracy, Accuracy};
+use mrrcal_problems::accuracy::{accuracy_under, Accuracy};
 use mrrcal_problems::calibration::CalibrationProblem;
 use mrrcal_problems::measurement::{Dataset, MeasurementKind};
 use mrrcal_problems::params::ModelErrors;
@@ -129,7 +129,8 @@ impl Truth {
             problem.dataset().clone(),
             problem.weights(),
         )
-        .map_err(CliError::Usage)?;
+        .map_err(CliError::Usage)?
+        .with_gravity(*problem.gravity());
         let zero = Vector::zeros(at_truth.num_params());
         let cost = at_truth
             .residuals(&zero)
@@ -147,8 +148,8 @@ impl Truth {
             projector: row_space_projector(&jacobian, DEFAULT_RANK_TOLERANCE),
             x,
             cost,
-            data: accuracy(robot, problem.dataset()),
-            validation: accuracy(robot, validation),
+            data: accuracy_under(robot, problem.dataset(), problem.gravity()),
+            validation: accuracy_under(robot, validation, problem.gravity()),
         })
     }
 

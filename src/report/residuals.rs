@@ -11,7 +11,7 @@
 //! hᵢ > 3 p / M; `out-of-range` for a validation pose outside the joint ranges of
 //! the fit.
 
-use mrrcal_problems::accuracy::{errors, MeasurementError};
+use mrrcal_problems::accuracy::{errors_under, MeasurementError};
 use mrrcal_problems::calibration::{CalibrationProblem, Weights};
 use mrrcal_problems::measurement::Dataset;
 use mrrcal_problems::robot::Robot;
@@ -71,7 +71,7 @@ pub fn residual_rows(
 ) -> Vec<ResidualRow> {
     let robot: Robot = problem.corrected_robot(x);
     let w = problem.weights();
-    let fit_errors = errors(&robot, measured);
+    let fit_errors = errors_under(&robot, measured, problem.gravity());
     let norms: Vec<f64> = fit_errors.iter().map(|e| block_norm(e, w)).collect();
     let rows_per = problem.rows_per_measurement();
     let m = norms.len() * rows_per;
@@ -115,7 +115,10 @@ pub fn residual_rows(
     if let Some(v) = validation {
         let inside: Option<BTreeSet<usize>> =
             in_range.map(|d| d.measurements.iter().map(|m| m.line).collect());
-        for (e, m) in errors(&robot, v).into_iter().zip(&v.measurements) {
+        for (e, m) in errors_under(&robot, v, problem.gravity())
+            .into_iter()
+            .zip(&v.measurements)
+        {
             let outside = inside.as_ref().is_some_and(|s| !s.contains(&m.line));
             out.push(row("validation", m.line, e, None, outside));
         }

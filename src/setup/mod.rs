@@ -25,7 +25,7 @@ pub use robot_source::RobotSource;
 
 use crate::error::CliError;
 use crate::inputs::load_dataset;
-use mrrcal_problems::accuracy::accuracy;
+use mrrcal_problems::accuracy::accuracy_under;
 use mrrcal_problems::calibration::{CalibrationProblem, Weights};
 use mrrcal_problems::io::measurements_csv::ReadOptions;
 use mrrcal_problems::measurement::{Dataset, MeasurementKind};
@@ -230,6 +230,7 @@ pub fn prepare_problem(
     let weights = checked_weights(&spec.weights)?;
     let converted = converted_data(data, &robot, spec.three_point, &mut setup)?;
     let free = free_parameters(&robot, spec).map_err(CliError::Usage)?;
+    setup.notes.extend(free.notes.iter().cloned());
     let reason = |setting: &str| {
         if spec.given.contains(setting) {
             format!("given (--{setting})")
@@ -268,7 +269,8 @@ pub fn prepare_problem(
             orientation: weights.orientation,
         },
     )
-    .map_err(CliError::Usage)?;
+    .map_err(CliError::Usage)?
+    .with_gravity(spec.gravity);
     let unseen = if data.kind == MeasurementKind::Distance {
         setup.decide(
             "unseen",
@@ -449,7 +451,7 @@ fn from_note(
     validation: Option<&Dataset>,
     diagnostics: &mut BTreeMap<String, f64>,
 ) -> String {
-    let rms = |d: &Dataset, r: &Robot| accuracy(r, d).rms_position;
+    let rms = |d: &Dataset, r: &Robot| accuracy_under(r, d, problem.gravity()).rms_position;
     let mut note = format!(
         "started from the module corrections of {from} (modules matched by listed index; base from {robot}): \
          before re-identification, data RMS position {:.3e} m (nominal model {:.3e} m)",

@@ -15,7 +15,9 @@
 //! by the joint's Rz(q), so Δs adds to q (Eq. 4.29); a slide's Δz of b_s is along ẑ,
 //! the slide's axis (Eq. 4.28).
 
+use mrrcal_problems::gravity::{loaded_links, Gravity};
 use mrrcal_problems::joint::JointType;
+use mrrcal_problems::kinematics::Chain;
 use mrrcal_problems::params::{ParameterLayout, ParameterSpace};
 use mrrcal_problems::robot::Robot;
 use mrrcal_problems::three_point::ThreePointMethod;
@@ -171,6 +173,10 @@ pub struct ModelSpec {
     /// The robust loss of the fit (the calibrated robot and its accuracy are always
     /// measured on the plain model).
     pub loss: LossSpec,
+    /// Whether the joints' compliances are candidates too (`--compliance`).
+    pub compliance: bool,
+    /// Gravity and payload of the compliance model (`--gravity`, `--payload`).
+    pub gravity: Gravity,
     /// The settings given explicitly (`model`, `frame`, `tool`, `unseen`), for the
     /// reasons of the setup record; the others are defaults.
     #[serde(skip)]
@@ -194,6 +200,8 @@ impl Default for ModelSpec {
             unseen: Unseen::Fix,
             three_point: ThreePointMethod::DEFAULT,
             loss: LossSpec::default(),
+            compliance: false,
+            gravity: Gravity::default(),
             given: BTreeSet::new(),
         }
     }
@@ -226,6 +234,8 @@ pub struct FreeParameters {
     pub layout: ParameterLayout,
     /// The tool's knowledge as used (the default resolved).
     pub tool: Knowledge,
+    /// What the user should know of the choice (joints without a compliance).
+    pub notes: Vec<String>,
 }
 
 /// The layout of `spec` on `robot`: the preset's candidates, minus the tool's when it
@@ -247,7 +257,9 @@ pub fn free_parameters(robot: &Robot, spec: &ModelSpec) -> Result<FreeParameters
         (None, None) => Knowledge::Known,
     };
     let with_base = spec.frame == Knowledge::Unknown;
-    let everything = space.all(with_base);
+    let mut everything = space.all(with_base);
+    everything.extend(space.compliances());
+    let mut notes = Vec::new();
     let mut free: BTreeSet<usize> = BTreeSet::new();
     if with_base {
         free.extend(0..6);
@@ -270,8 +282,13 @@ pub fn free_parameters(robot: &Robot, spec: &ModelSpec) -> Result<FreeParameters
             }
         }
         ModelPreset::Full => {
-            free.extend(everything.iter().filter(|i| !tool_indices.contains(i)));
+            free.extend(space.all(with_base).iter().filter(|i| !tool_indices.contains(i)));
         }
+    }
+    if spec.compliance {
+        let (compliances, note) = compliance_candidates(robot, &spec.gravity)?;
+        free.extend(compliances);
+        notes.extend(note);
     }
     for pattern in &spec.fix {
         for i in space.matching(pattern, &everything, "--fix")? {
@@ -279,7 +296,8 @@ pub fn free_parameters(robot: &Robot, spec: &ModelSpec) -> Result<FreeParameters
         }
     }
     for pattern in &spec.free {
-        let candidates = space.all(true);
+        let mut candidates = space.all(true);
+        candidates.extend(space.compliances());
         let found = space.matching(pattern, &candidates, "--free")?;
         if let Some(&base) = found.iter().find(|&&i| i < 6 && !with_base) {
             return Err(format!(
@@ -301,7 +319,53 @@ pub fn free_parameters(robot: &Robot, spec: &ModelSpec) -> Result<FreeParameters
     Ok(FreeParameters {
         layout: ParameterLayout::from_indices(space, free),
         tool: tool_knowledge,
+        notes,
     })
+}
+
+/// The compliances `--compliance` adds: those of the revolute and prismatic joints
+/// that carry a mass (their module's or a later one's, or the payload), and a note
+/// naming the multi-variable joints, which get none. A robot without any mass is an
+/// error: there is no gravity load to deflect a joint.
+fn compliance_candidates(robot: &Robot, gravity: &Gravity) -> Result<(Vec<usize>, Option<String>), String> {
+    let space = ParameterSpace::of(robot);
+    let chain = Chain::new(robot);
+    let loaded = loaded_links(&chain, gravity);
+    if !loaded.iter().any(|l| *l) {
+        return Err(format!(
+            "--compliance: robot '{}' has no mass properties (mass/com keys of its [[module]]s in the robot TOML,              or <inertial> in the URDF) and no --payload: no gravity load can deflect a joint",
+            robot.name
+        ));
+    }
+    let compliances = chain
+        .links
+        .iter()
+        .zip(&loaded)
+        .filter(|(link, carries)| link.joint.has_compliance() && **carries)
+        .map(|(link, _)| space.compliance_index(link.module))
+        .collect();
+    let multi: Vec<String> = robot
+        .modules
+        .iter()
+        .enumerate()
+        .filter(|(_, m)| m.joint.variables().len() > 1)
+        .map(|(i, m)| {
+            let name = m
+                .names
+                .name
+                .as_deref()
+                .map(|n| format!(" ({n})"))
+                .unwrap_or_default();
+            format!("m{}{name}, {}", i + 1, m.joint.as_str())
+        })
+        .collect();
+    let note = (!multi.is_empty()).then(|| {
+        format!(
+            "--compliance: no compliance for multi-variable joints (only revolute and prismatic joints have one): {}",
+            multi.join("; ")
+        )
+    });
+    Ok((compliances, note))
 }
 
 #[cfg(test)]

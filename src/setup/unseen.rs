@@ -26,9 +26,15 @@ pub struct UnseenParameter {
 /// arm6 distance data it left the fit 5× above the noise floor (0.083 against
 /// 0.018 mm on validation), because a redundancy at the nominal geometry is first
 /// order only, and the better-conditioned choice absorbs the second-order remainder.
+/// Joint compliances come last: a compliance whose load barely varies over the
+/// postures is redundant with its joint's offset (and any that geometry can explain is
+/// geometry), so it is the compliance that is fixed, "redundant with m3.ds".
 fn preference(robot: &Robot, index: usize) -> usize {
     if index < 6 {
         return 0;
+    }
+    if index >= 6 + 6 * robot.modules.len() {
+        return 2;
     }
     if Some((index - 6) / 6) == tool_module(robot) {
         0
@@ -99,6 +105,7 @@ pub fn without(problem: &CalibrationProblem, positions: &[usize]) -> Result<Cali
         problem.dataset().clone(),
         problem.weights(),
     )
+    .map(|p| p.with_gravity(*problem.gravity()))
 }
 
 /// The note for parameters fixed because the data cannot see them.
