@@ -186,7 +186,7 @@ impl GravityArgs {
                 .ok()
                 .filter(|m| m.is_finite() && *m >= 0.0)
                 .ok_or_else(bad)?;
-            let com = triple(com, "--payload", what)?;
+            let com = triple(com, "--payload", what).map_err(|_| bad())?;
             gravity.payload = Some(Inertial {
                 mass,
                 com: com.into(),
