@@ -10,7 +10,7 @@ use crate::error::CliError;
 use crate::output::Outputs;
 use crate::setup::{prepare, Inputs, Knowledge, ModelPreset, SetupRecord};
 use clap::Args;
-use mrrcal_problems::accuracy::{accuracy, Accuracy};
+use mrrcal_problems::accuracy::{accuracy_under, Accuracy};
 use mrrcal_problems::registration::apply_world;
 use mrrcal_problems::rotation::pry_matrix;
 use mrrcal_solvers::options::OptionMap;
@@ -145,7 +145,7 @@ pub fn run(args: &EvaluateArgs) -> Result<(), CliError> {
             eprintln!("warning: {}: {w}", args.data);
         }
         let data = read.dataset;
-        let accuracy = accuracy(&robot, &data);
+        let accuracy = accuracy_under(&robot, &data, &args.model.load.gravity()?);
         Evaluation {
             data: data.name.clone(),
             poses: accuracy.count,

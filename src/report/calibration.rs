@@ -50,7 +50,7 @@ pub fn cross_validation_section(out: &mut String, cv: &CrossValidation) {
     for c in &cv.candidates {
         let bold = |s: String| if c.chosen { format!("**{s}**") } else { s };
         let mut cells = vec![
-            bold(format!("`{}`", c.model.as_str())),
+            bold(format!("`{}`", c.name())),
             c.parameters.to_string(),
             bold(format!(
                 "{} ± {}",
@@ -68,8 +68,8 @@ pub fn cross_validation_section(out: &mut String, cv: &CrossValidation) {
         cells.push(if c.chosen { "yes" } else { "" }.to_string());
         row(out, &cells);
     }
-    for (model, why) in &cv.skipped {
-        let _ = writeln!(out, "\n`{}` skipped: {why}", model.as_str());
+    for (name, why) in &cv.skipped {
+        let _ = writeln!(out, "\n`{name}` skipped: {why}");
     }
 }
 
@@ -531,6 +531,7 @@ mod tests {
     fn the_cross_validation_table_marks_the_chosen_model() {
         let score = |model, parameters, criterion, rms: f64, chosen| CandidateScore {
             model,
+            compliance: false,
             parameters,
             criterion,
             standard_error: 0.1 * criterion,
@@ -545,7 +546,7 @@ mod tests {
                 score(ModelPreset::Registration, 6, 2.5e-6, 1.25e-3, false),
                 score(ModelPreset::JointOffsets, 9, 1.0e-9, 5.12e-5, true),
             ],
-            skipped: vec![(ModelPreset::Full, "no degree of freedom left".into())],
+            skipped: vec![("full".into(), "no degree of freedom left".into())],
         };
         let mut out = String::new();
         cross_validation_section(&mut out, &cv);

@@ -26,7 +26,7 @@ pub use robot_source::RobotSource;
 
 use crate::error::CliError;
 use crate::inputs::load_dataset;
-use mrrcal_problems::accuracy::accuracy;
+use mrrcal_problems::accuracy::accuracy_under;
 use mrrcal_problems::calibration::{CalibrationProblem, Weights};
 use mrrcal_problems::io::measurements_csv::ReadOptions;
 use mrrcal_problems::measurement::{Dataset, MeasurementKind};
@@ -239,10 +239,12 @@ pub fn prepare_problem(
         let cv = select::cross_validate(&robot, data, spec)?;
         let chosen = ModelSpec {
             preset: cv.chosen().model,
+            compliance: cv.chosen().compliance,
             ..spec.clone()
         };
         let (problem, mut setup) = prepare_problem(robot, data, &chosen)?;
         if let Some(d) = setup.decisions.iter_mut().find(|d| d.setting == "model") {
+            d.value = cv.chosen().name();
             d.reason = format!(
                 "given (--model auto): {} cross-validation, the simplest model within one standard error of the \
                  lowest held-out error",
@@ -261,6 +263,7 @@ pub fn prepare_problem(
     let weights = checked_weights(&spec.weights)?;
     let converted = converted_data(data, &robot, spec.three_point, &mut setup)?;
     let free = free_parameters(&robot, spec).map_err(CliError::Usage)?;
+    setup.notes.extend(free.notes.iter().cloned());
     let reason = |setting: &str| {
         if spec.given.contains(setting) {
             format!("given (--{setting})")
@@ -299,7 +302,8 @@ pub fn prepare_problem(
             orientation: weights.orientation,
         },
     )
-    .map_err(CliError::Usage)?;
+    .map_err(CliError::Usage)?
+    .with_gravity(spec.gravity);
     let unseen = if data.kind == MeasurementKind::Distance {
         setup.decide(
             "unseen",
@@ -480,7 +484,7 @@ fn from_note(
     validation: Option<&Dataset>,
     diagnostics: &mut BTreeMap<String, f64>,
 ) -> String {
-    let rms = |d: &Dataset, r: &Robot| accuracy(r, d).rms_position;
+    let rms = |d: &Dataset, r: &Robot| accuracy_under(r, d, problem.gravity()).rms_position;
     let mut note = format!(
         "started from the module corrections of {from} (modules matched by listed index; base from {robot}): \
          before re-identification, data RMS position {:.3e} m (nominal model {:.3e} m)",

@@ -1,8 +1,9 @@
 //! `--model auto`: the model the data support, chosen by cross-validation over
 //! postures (docs/statistics.md, "Choosing the model").
 //!
-//! Every candidate preset — `registration`, `joint-offsets`, `full`, simplest first —
-//! is set up and fitted ([`super::prepare_problem`], then `lm`) on all folds but one and
+//! Every candidate preset — `registration`, `joint-offsets`, `full`, simplest first,
+//! and with `--compliance` each of them also with the joints' compliances, right after
+//! its rigid form — is set up and fitted ([`super::prepare_problem`], then `lm`) on all folds but one and
 //! scored on the held-out fold. The score of a measurement is its squared position
 //! error e = ‖Δp‖² (m²; for three-point data the mean over the centres, for distance
 //! data Δd²) — the error every accuracy verdict is judged on, whatever the weights of
@@ -18,7 +19,7 @@
 
 use super::{prepare_problem, ModelPreset, ModelSpec};
 use crate::error::CliError;
-use mrrcal_problems::accuracy::errors;
+use mrrcal_problems::accuracy::errors_under;
 use mrrcal_problems::calibration::CalibrationProblem;
 use mrrcal_problems::measurement::{Dataset, Measurement};
 use mrrcal_problems::robot::Robot;
@@ -46,6 +47,8 @@ pub const CANDIDATES: [ModelPreset; 3] = [
 pub struct CandidateScore {
     /// The preset.
     pub model: ModelPreset,
+    /// Whether the joints' compliances were candidates too.
+    pub compliance: bool,
     /// Free parameters of the preset on all the data (after the unseen are fixed).
     pub parameters: usize,
     /// CV: the mean held-out squared position error per measurement (m²).
@@ -69,8 +72,24 @@ pub struct CrossValidation {
     pub scheme: String,
     /// The candidates that could be set up, simplest first.
     pub candidates: Vec<CandidateScore>,
-    /// Candidates that could not be fitted, with the reason (e.g. no free parameter).
-    pub skipped: Vec<(ModelPreset, String)>,
+    /// Candidates that could not be fitted (named as [`CandidateScore::name`]), with the
+    /// reason (e.g. no free parameter).
+    pub skipped: Vec<(String, String)>,
+}
+
+impl CandidateScore {
+    /// The candidate as tables show it: `joint-offsets`, `joint-offsets + compliance`.
+    pub fn name(&self) -> String {
+        candidate_name(self.model, self.compliance)
+    }
+}
+
+fn candidate_name(model: ModelPreset, compliance: bool) -> String {
+    if compliance {
+        format!("{} + compliance", model.as_str())
+    } else {
+        model.as_str().to_string()
+    }
 }
 
 impl CrossValidation {
@@ -96,8 +115,8 @@ impl CrossValidation {
         );
         for c in &self.candidates {
             out.push_str(&format!(
-                "  {:<14} {:>6} {:>18} {:>12.4}{}{}\n",
-                c.model.as_str(),
+                "  {:<27} {:>6} {:>18} {:>12.4}{}{}\n",
+                c.name(),
                 c.parameters,
                 format!("{:.4} ± {:.4}", c.criterion * 1e6, c.standard_error * 1e6),
                 c.rms_position * 1e3,
@@ -107,8 +126,8 @@ impl CrossValidation {
                 if c.chosen { "  ← chosen" } else { "" }
             ));
         }
-        for (model, why) in &self.skipped {
-            out.push_str(&format!("  {:<14} skipped: {why}\n", model.as_str()));
+        for (name, why) in &self.skipped {
+            out.push_str(&format!("  {name:<27} skipped: {why}\n"));
         }
         out.push_str("  rule: the simplest model within one standard error of the lowest CV");
         out
@@ -160,14 +179,18 @@ pub fn cross_validate(robot: &Robot, data: &Dataset, spec: &ModelSpec) -> Result
     };
     let mut candidates = Vec::new();
     let mut skipped = Vec::new();
+    let compliance_forms: &[bool] = if spec.compliance { &[false, true] } else { &[false] };
     for model in CANDIDATES {
-        let spec = ModelSpec {
-            preset: model,
-            ..spec.clone()
-        };
-        match score(robot, data, &spec, folds) {
-            Ok(c) => candidates.push(c),
-            Err(why) => skipped.push((model, why)),
+        for &compliance in compliance_forms {
+            let spec = ModelSpec {
+                preset: model,
+                compliance,
+                ..spec.clone()
+            };
+            match score(robot, data, &spec, folds) {
+                Ok(c) => candidates.push(c),
+                Err(why) => skipped.push((candidate_name(model, compliance), why)),
+            }
         }
     }
     let best = candidates
@@ -179,7 +202,7 @@ pub fn cross_validate(robot: &Robot, data: &Dataset, spec: &ModelSpec) -> Result
                 "--model auto: no model could be fitted: {}",
                 skipped
                     .iter()
-                    .map(|(m, why)| format!("{}: {why}", m.as_str()))
+                    .map(|(name, why)| format!("{name}: {why}"))
                     .collect::<Vec<_>>()
                     .join("; ")
             ))
@@ -211,7 +234,7 @@ fn score(robot: &Robot, data: &Dataset, spec: &ModelSpec, folds: usize) -> Resul
             return Err(format!("fold {}: lm {}", fold + 1, record.brief()));
         }
         let fitted = problem.corrected_robot(&Vector::from_column_slice(&record.parameters));
-        for e in errors(&fitted, &held) {
+        for e in errors_under(&fitted, &held, problem.gravity()) {
             scores.push(e.position.iter().map(|p| p * p).sum::<f64>() / e.position.len() as f64);
             position.extend(e.position);
             orientation.extend(e.orientation);
@@ -223,6 +246,7 @@ fn score(robot: &Robot, data: &Dataset, spec: &ModelSpec, folds: usize) -> Resul
     let rms = |v: &[f64]| mean(&v.iter().map(|e| e * e).collect::<Vec<_>>()).sqrt();
     Ok(CandidateScore {
         model: spec.preset,
+        compliance: spec.compliance,
         parameters: whole.layout().len(),
         criterion,
         standard_error: (variance / scores.len() as f64).sqrt(),
