@@ -4,12 +4,12 @@
 
 mod common;
 
-use common::{mrrcal, ok, stderr};
+use common::{assert_bad_input, mrrcal, ok, stderr};
 use mrrcal::analysis::identifiability_of;
 use mrrcal::calibration_run::calibrate;
 use mrrcal::commands::design::{
-    design_model, nominal_dataset, position_jacobian, predicted_rms_position, random_postures,
-    visiting_order, with_validation_weight,
+    candidate_tips, design_model, nominal_dataset, position_jacobian, predicted_rms_position,
+    random_candidates, random_postures, visiting_order, with_validation_weight,
 };
 use mrrcal::setup::{prepare_problem, ModelSpec};
 use mrrcal_problems::builtin;
@@ -173,6 +173,140 @@ fn designed_postures_beat_random_ones_and_the_prediction_holds() {
         (measured_rms / predicted - 1.0).abs() <= 0.2,
         "measured RMS {measured_rms:e} m, predicted {predicted:e} m"
     );
+}
+
+/// The observed quantities of `data` as one vector (positions, sphere centres, distances).
+fn observed(data: &Dataset) -> Vec<f64> {
+    data.measurements
+        .iter()
+        .flat_map(|m| match &m.observation {
+            Observation::Position(p) => p.iter().copied().collect::<Vec<_>>(),
+            Observation::ThreePoint(points) => points.iter().flat_map(|p| p.iter().copied()).collect(),
+            Observation::Distance { distance, .. } => vec![*distance],
+            Observation::Pose { .. } => unreachable!("not used here"),
+        })
+        .collect()
+}
+
+/// For the position, three-point and distance kinds (distance candidates are pairs),
+/// a candidate's information block is the derivative of what it observes, divided by
+/// σ: central differences of the nominal observations of the corrected robot.
+#[test]
+fn candidate_blocks_are_the_derivatives_of_the_observations() {
+    let robot = builtin::mrr1();
+    let spec = ModelSpec::default();
+    for kind in [
+        MeasurementKind::Position,
+        MeasurementKind::ThreePoint,
+        MeasurementKind::Distance,
+    ] {
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let postures = random_candidates(&robot, kind, 4, &mut rng);
+        let per = if kind == MeasurementKind::Distance { 2 } else { 1 };
+        assert!(postures
+            .iter()
+            .all(|q| q.len() == per * robot.num_joint_variables()));
+        let model = design_model(robot.clone(), kind, &postures, &spec, SIGMA, SIGMA).unwrap();
+        let n = model.candidates.params();
+        let rows = model.problem.rows_per_measurement();
+        let expected_rows = match kind {
+            MeasurementKind::Position => 3,
+            MeasurementKind::ThreePoint => 9,
+            _ => 1,
+        };
+        assert_eq!(rows, expected_rows);
+        let h = 1e-6;
+        for c in 0..n {
+            let mut step = Vector::zeros(n);
+            step[c] = h;
+            let at = |x: &Vector| {
+                observed(&nominal_dataset(
+                    &model.problem.corrected_robot(x),
+                    kind,
+                    &postures,
+                    "fd",
+                ))
+            };
+            let (plus, minus) = (at(&step), at(&(-&step)));
+            for i in 0..postures.len() {
+                for r in 0..rows {
+                    let fd = (plus[i * rows + r] - minus[i * rows + r]) / (2.0 * h) / SIGMA;
+                    let analytic = model.candidates.block(i)[(r, c)];
+                    assert!(
+                        (fd - analytic).abs() <= 1e-5 * analytic.abs().max(1.0 / SIGMA),
+                        "{kind:?} candidate {i} row {r} column {c}: {analytic} vs {fd}"
+                    );
+                }
+            }
+        }
+    }
+}
+
+/// `--tool-box` keeps only the candidates whose tool the tracker sees: every planned
+/// posture's nominal tip lies in the box; the distance kind plans pairs; a box that no
+/// candidate reaches is one error line.
+#[test]
+fn the_tool_box_filters_the_candidates_and_distance_plans_pairs() {
+    let dir = tempfile::tempdir().unwrap();
+    let plan = dir.path().join("plan.csv");
+    let run = |kind: &str, bounds: &str| {
+        mrrcal(&[
+            "design",
+            "--robot",
+            "mrr1",
+            "--kind",
+            kind,
+            "--candidates",
+            "400",
+            "--poses",
+            "9",
+            "--tool-box",
+            bounds,
+            "--out",
+            plan.to_str().unwrap(),
+        ])
+    };
+    // mrr1's base is at z = 0.8 m; the box keeps the tool in front of the robot (x > 0).
+    let printed = ok(run("distance", "0,2,-2,2,0,2"));
+    assert!(printed.contains("--tool-box kept"), "{printed}");
+    let text = std::fs::read_to_string(&plan).unwrap();
+    assert_eq!(text.lines().next(), Some("a_q1,a_q2,a_q3,b_q1,b_q2,b_q3"));
+    let robot = builtin::mrr1();
+    let chain = Chain::new(&robot);
+    let kinds = robot.variable_kinds();
+    let rows: Vec<Vec<f64>> = text
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
+        .collect();
+    assert_eq!(rows.len(), 9);
+    for row in &rows {
+        for half in row.chunks(3) {
+            let q: Vec<f64> = half
+                .iter()
+                .zip(&kinds)
+                .map(|(v, k)| match k {
+                    mrrcal_problems::joint::VariableKind::Angle => v.to_radians(),
+                    mrrcal_problems::joint::VariableKind::Length => *v,
+                })
+                .collect();
+            let tip = chain.tip(&q).position;
+            assert!(tip.x >= 0.0 && tip.z >= 0.0, "tip {tip:?} outside the box");
+        }
+    }
+    // The box matters: unfiltered, a good share of the candidates puts the tool at x < 0.
+    let mut rng = ChaCha8Rng::seed_from_u64(1);
+    let behind = random_candidates(&robot, MeasurementKind::Position, 400, &mut rng)
+        .iter()
+        .filter(|q| candidate_tips(&robot, q)[0].x < 0.0)
+        .count();
+    assert!(behind > 50, "{behind} of 400 behind");
+    let printed = ok(run("three-point", "0,2,-2,2,0,2"));
+    assert!(printed.contains("--tool-box kept"), "{printed}");
+    let o = run("position", "10,11,-2,2,0,2");
+    assert_bad_input(&o, &["--tool-box: none of the 400 candidates"]);
+    let o = run("position", "0,1,2,-2,0,2");
+    assert_bad_input(&o, &["--tool-box: the y range"]);
 }
 
 #[test]

@@ -26,7 +26,7 @@ use mrrcal_problems::robot::Robot;
 use mrrcal_problems::simulate::{check_limits, random_joint_values};
 use mrrcal_solvers::design::{Candidates, Criterion};
 use mrrcal_solvers::problem::{Jacobian, Matrix, Residuals, Vector};
-use nalgebra::{Cholesky, SymmetricEigen};
+use nalgebra::{Cholesky, SymmetricEigen, Vector3};
 use rand::seq::index::sample;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -46,16 +46,22 @@ pub struct DesignArgs {
     /// The robot.
     #[command(flatten)]
     pub robot: RobotArgs,
-    /// Measurement kind: position | pose.
+    /// Measurement kind: position | pose | three-point | distance (candidates are then
+    /// pairs of postures, columns a_q1..a_qK,b_q1..b_qK).
     #[arg(long, default_value = "position")]
     pub kind: String,
     /// Random candidate postures, uniform within the joint limits.
     #[arg(long, default_value_t = 5000, conflicts_with = "candidates_file")]
     pub candidates: usize,
-    /// Candidate postures from a CSV file with columns q1..qK (angles in degrees,
-    /// slides in metres; other columns ignored).
+    /// Candidate postures from a CSV file with columns q1..qK, for the distance kind
+    /// a_q1..a_qK,b_q1..b_qK (angles in degrees, slides in metres; other columns ignored).
     #[arg(long, value_name = "FILE")]
     pub candidates_file: Option<String>,
+    /// The tracker's visible volume: keep only the candidates whose nominal tool tip (both
+    /// tips of a distance pair) lies in the box xmin,xmax,ymin,ymax,zmin,zmax (m or with
+    /// the unit mm; the robot file's base frame).
+    #[arg(long, value_name = "XMIN,XMAX,YMIN,YMAX,ZMIN,ZMAX")]
+    pub tool_box: Option<String>,
     /// Postures to choose.
     #[arg(long, default_value_t = 20)]
     pub poses: usize,
@@ -89,10 +95,15 @@ pub struct DesignModel {
     pub candidates: Candidates,
 }
 
-/// A dataset of `kind` at `postures` whose observations are the tip of `robot` itself
-/// (the residual is zero at x = 0; the Jacobian is what matters).
+/// A dataset of `kind` at the candidate `postures` whose observations are those of
+/// `robot` itself (the residual is zero at x = 0; the Jacobian is what matters). A
+/// distance candidate is a pair, its posture the two configurations' joint values one
+/// after the other (a then b, 2K values), its distance the nominal one; a three-point
+/// candidate observes the robot's `[target]` (none: the calibration problem refuses it).
 pub fn nominal_dataset(robot: &Robot, kind: MeasurementKind, postures: &[Vec<f64>], name: &str) -> Dataset {
     let chain = Chain::new(robot);
+    let k = robot.num_joint_variables();
+    let target = robot.target.as_ref().map_or([Vector3::zeros(); 3], |t| t.points);
     Dataset {
         kind,
         name: name.into(),
@@ -100,22 +111,64 @@ pub fn nominal_dataset(robot: &Robot, kind: MeasurementKind, postures: &[Vec<f64
             .iter()
             .enumerate()
             .map(|(i, q)| {
-                let tip = chain.tip(q);
-                Measurement {
-                    line: i + 2,
-                    q: q.clone(),
-                    observation: match kind {
-                        MeasurementKind::Pose => Observation::Pose {
+                let tip = chain.tip(&q[..k.min(q.len())]);
+                let (q, observation) = match kind {
+                    MeasurementKind::Pose => (
+                        q.clone(),
+                        Observation::Pose {
                             position: tip.position,
                             rotation: tip.rotation,
                         },
-                        _ => Observation::Position(tip.position),
-                    },
+                    ),
+                    MeasurementKind::Position => (q.clone(), Observation::Position(tip.position)),
+                    MeasurementKind::ThreePoint => (
+                        q.clone(),
+                        Observation::ThreePoint(target.map(|t| tip.position + tip.rotation * t)),
+                    ),
+                    MeasurementKind::Distance => {
+                        let (a, b) = q.split_at(k.min(q.len()));
+                        (
+                            a.to_vec(),
+                            Observation::Distance {
+                                q_b: b.to_vec(),
+                                distance: (tip.position - chain.tip(b).position).norm(),
+                            },
+                        )
+                    }
+                };
+                Measurement {
+                    line: i + 2,
+                    q,
+                    observation,
                     sigma: None,
                 }
             })
             .collect(),
     }
+}
+
+/// The joint columns of a plan or candidates file: `q1..qK`, or for the distance kind
+/// `a_q1..a_qK,b_q1..b_qK` (docs/measurements.md).
+pub fn joint_columns(robot: &Robot, kind: MeasurementKind) -> Vec<String> {
+    let k = robot.num_joint_variables();
+    let prefixes: &[&str] = match kind {
+        MeasurementKind::Distance => &["a_", "b_"],
+        _ => &[""],
+    };
+    prefixes
+        .iter()
+        .flat_map(|prefix| (1..=k).map(move |i| format!("{prefix}q{i}")))
+        .collect()
+}
+
+/// The nominal tool positions a candidate puts in front of the tracker: the tip at
+/// the posture (both tips of a distance pair), by `robot`'s forward kinematics.
+pub fn candidate_tips(robot: &Robot, posture: &[f64]) -> Vec<Vector3<f64>> {
+    let chain = Chain::new(robot);
+    posture
+        .chunks(robot.num_joint_variables().max(1))
+        .map(|q| chain.tip(q).position)
+        .collect()
 }
 
 /// The model of `spec` on the candidate `postures` (the setup layer, unseen fixed as
@@ -196,9 +249,96 @@ pub fn condition_number(information: &Matrix) -> f64 {
     }
 }
 
+/// An axis-aligned box [min, max] per coordinate (m): the tracker's visible volume.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ToolBox {
+    /// Lower corner.
+    pub min: Vector3<f64>,
+    /// Upper corner.
+    pub max: Vector3<f64>,
+}
+
+impl ToolBox {
+    /// Parse `xmin,xmax,ymin,ymax,zmin,zmax`: metres, or with the unit `mm` or `m`;
+    /// each min < max.
+    pub fn parse(text: &str) -> Result<Self, CliError> {
+        let coordinate = |v: &str| {
+            let v = v.trim();
+            let (number, scale) = match (v.strip_suffix("mm"), v.strip_suffix('m')) {
+                (Some(n), _) => (n, 1e-3),
+                (None, Some(n)) => (n, 1.0),
+                (None, None) => (v, 1.0),
+            };
+            match number.trim().parse::<f64>() {
+                Ok(x) if x.is_finite() => Ok(x * scale),
+                _ => Err(CliError::Usage(format!(
+                    "--tool-box: '{v}' is not a coordinate such as -0.5, 0.2m or 150mm"
+                ))),
+            }
+        };
+        let values = text.split(',').map(coordinate).collect::<Result<Vec<_>, _>>()?;
+        let [x0, x1, y0, y1, z0, z1] = values[..] else {
+            return Err(CliError::Usage(format!(
+                "--tool-box: '{text}' has {} values, not the six xmin,xmax,ymin,ymax,zmin,zmax",
+                values.len()
+            )));
+        };
+        let b = ToolBox {
+            min: Vector3::new(x0, y0, z0),
+            max: Vector3::new(x1, y1, z1),
+        };
+        if let Some(axis) = (0..3).find(|&a| b.min[a] >= b.max[a]) {
+            return Err(CliError::Usage(format!(
+                "--tool-box: the {} range [{}, {}] is empty (min must be below max)",
+                ["x", "y", "z"][axis],
+                b.min[axis],
+                b.max[axis]
+            )));
+        }
+        Ok(b)
+    }
+
+    /// Whether `p` lies in the box (boundary included).
+    pub fn contains(&self, p: &Vector3<f64>) -> bool {
+        (0..3).all(|a| self.min[a] <= p[a] && p[a] <= self.max[a])
+    }
+
+    /// The candidates whose every tip ([`candidate_tips`] of `robot`) lies in the box;
+    /// an error when none does.
+    pub fn filter(&self, robot: &Robot, candidates: Vec<Vec<f64>>) -> Result<Vec<Vec<f64>>, CliError> {
+        let total = candidates.len();
+        let kept: Vec<Vec<f64>> = candidates
+            .into_iter()
+            .filter(|q| candidate_tips(robot, q).iter().all(|p| self.contains(p)))
+            .collect();
+        if kept.is_empty() {
+            return Err(CliError::Usage(format!(
+                "--tool-box: none of the {total} candidates puts the tool inside \
+                 x [{}, {}], y [{}, {}], z [{}, {}] m",
+                self.min.x, self.max.x, self.min.y, self.max.y, self.min.z, self.max.z
+            )));
+        }
+        Ok(kept)
+    }
+}
+
 /// `count` postures uniform within the limits of `robot`.
 pub fn random_postures(robot: &Robot, count: usize, rng: &mut ChaCha8Rng) -> Vec<Vec<f64>> {
     (0..count).map(|_| random_joint_values(robot, rng)).collect()
+}
+
+/// `count` random candidates of `kind`: postures, or for the distance kind pairs of
+/// postures (each uniform within the limits), concatenated as [`nominal_dataset`] reads them.
+pub fn random_candidates(
+    robot: &Robot,
+    kind: MeasurementKind,
+    count: usize,
+    rng: &mut ChaCha8Rng,
+) -> Vec<Vec<f64>> {
+    let per = if kind == MeasurementKind::Distance { 2 } else { 1 };
+    (0..count)
+        .map(|_| (0..per).flat_map(|_| random_joint_values(robot, rng)).collect())
+        .collect()
 }
 
 /// A short visiting order of `postures`: nearest neighbour (Euclidean in joint
@@ -221,10 +361,11 @@ pub fn visiting_order(postures: &[Vec<f64>]) -> Vec<usize> {
     order
 }
 
-/// The postures in the file's units (docs/measurements.md: angles in degrees, slides in metres).
+/// The postures in the file's units (docs/measurements.md: angles in degrees, slides in
+/// metres), each configuration of a distance pair alike.
 fn external(robot: &Robot, q: &[f64]) -> Vec<f64> {
     q.iter()
-        .zip(robot.variable_kinds())
+        .zip(robot.variable_kinds().into_iter().cycle())
         .map(|(v, kind)| match kind {
             VariableKind::Angle => v.to_degrees(),
             VariableKind::Length => *v,
@@ -232,22 +373,33 @@ fn external(robot: &Robot, q: &[f64]) -> Vec<f64> {
         .collect()
 }
 
-/// Read candidate postures: a CSV with a header naming q1..qK (other columns ignored),
-/// angles in degrees. Errors name the file, line and column.
+/// Read postures (a plan, `simulate --at`): [`read_candidates`] of the position kind,
+/// columns q1..qK.
 pub fn read_postures(path: &str, robot: &Robot) -> Result<Vec<Vec<f64>>, CliError> {
+    read_candidates(path, robot, MeasurementKind::Position)
+}
+
+/// Read candidates of `kind`: a CSV with a header naming the [`joint_columns`] (other
+/// columns ignored), angles in degrees. Errors name the file, line and column.
+pub fn read_candidates(path: &str, robot: &Robot, kind: MeasurementKind) -> Result<Vec<Vec<f64>>, CliError> {
     let text = read_text(path)?;
     let bad = |line: usize, what: String| CliError::Usage(format!("{path}: line {line}: {what}"));
     let mut lines = text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty());
     let (_, header) = lines.next().ok_or_else(|| bad(1, "no header row".into()))?;
     let names: Vec<&str> = header.split(',').map(str::trim).collect();
     let k = robot.num_joint_variables();
-    let columns = (1..=k)
-        .map(|i| {
-            let name = format!("q{i}");
-            names
-                .iter()
-                .position(|n| *n == name)
-                .ok_or_else(|| bad(1, format!("no column {name} (the robot has {k} joint variables)")))
+    let columns = joint_columns(robot, kind)
+        .iter()
+        .map(|name| {
+            names.iter().position(|n| n == name).ok_or_else(|| {
+                bad(
+                    1,
+                    format!(
+                        "no column {name} (the robot has {k} joint variables; {} candidates)",
+                        kind.as_str()
+                    ),
+                )
+            })
         })
         .collect::<Result<Vec<_>, _>>()?;
     let kinds = robot.variable_kinds();
@@ -262,7 +414,7 @@ pub fn read_postures(path: &str, robot: &Robot) -> Result<Vec<Vec<f64>>, CliErro
         }
         let q = columns
             .iter()
-            .zip(&kinds)
+            .zip(kinds.iter().cycle())
             .map(|(&c, kind)| match fields[c].parse::<f64>() {
                 Ok(v) if v.is_finite() => Ok(match kind {
                     VariableKind::Angle => v.to_radians(),
@@ -360,15 +512,12 @@ fn num(x: Option<f64>) -> String {
 /// Write the plan (and the report).
 pub fn run(args: &DesignArgs) -> Result<(), CliError> {
     let robot = args.robot.source()?.load()?;
-    let kind = match MeasurementKind::parse(&args.kind) {
-        Some(k @ (MeasurementKind::Position | MeasurementKind::Pose)) => k,
-        _ => {
-            return Err(CliError::Usage(format!(
-                "--kind: '{}' is not one of position, pose",
-                args.kind
-            )))
-        }
-    };
+    let kind = MeasurementKind::parse(&args.kind).ok_or_else(|| {
+        CliError::Usage(format!(
+            "--kind: '{}' is not one of position, pose, three-point, distance",
+            args.kind
+        ))
+    })?;
     let criterion = Criterion::parse(&args.criterion).ok_or_else(|| {
         CliError::Usage(format!(
             "--criterion: '{}' is not one of d, a, e, i",
@@ -404,12 +553,18 @@ pub fn run(args: &DesignArgs) -> Result<(), CliError> {
     check_limits(&robot).map_err(CliError::Usage)?;
     let mut rng = ChaCha8Rng::seed_from_u64(args.seed);
     let postures = match &args.candidates_file {
-        Some(path) => read_postures(path, &robot)?,
-        None => random_postures(
+        Some(path) => read_candidates(path, &robot, kind)?,
+        None => random_candidates(
             &robot,
+            kind,
             count_in(args.candidates, "--candidates", 1, MAX_POSES)?,
             &mut rng,
         ),
+    };
+    let generated = postures.len();
+    let postures = match &args.tool_box {
+        Some(text) => ToolBox::parse(text)?.filter(&robot, postures)?,
+        None => postures,
     };
     let validation_postures = random_postures(&robot, VALIDATION_POSTURES, &mut rng);
     outputs.check()?;
@@ -428,6 +583,12 @@ pub fn run(args: &DesignArgs) -> Result<(), CliError> {
     for note in &model.setup.notes {
         crate::outln!("note: {note}");
     }
+    if args.tool_box.is_some() {
+        crate::outln!(
+            "note: --tool-box kept {} of {generated} candidates",
+            postures.len()
+        );
+    }
     let validation = position_jacobian(&model.problem, &validation_postures)?;
     let model = with_validation_weight(model, &validation)?;
     let design = model.candidates.design(criterion, poses);
@@ -436,8 +597,7 @@ pub fn run(args: &DesignArgs) -> Result<(), CliError> {
         .iter()
         .map(|&i| external(&robot, &postures[i]))
         .collect();
-    let k = robot.num_joint_variables();
-    let mut csv = (1..=k).map(|i| format!("q{i}")).collect::<Vec<_>>().join(",") + "\n";
+    let mut csv = joint_columns(&robot, kind).join(",") + "\n";
     for i in visiting_order(&chosen) {
         csv += &chosen[i]
             .iter()
