@@ -8,7 +8,7 @@ use common::{assert_bad_input, mrrcal, ok, stderr};
 use mrrcal::analysis::identifiability_of;
 use mrrcal::calibration_run::calibrate;
 use mrrcal::commands::design::{
-    candidate_tips, design_model, nominal_dataset, position_jacobian, predicted_rms_position,
+    candidate_tips, design_model, nominal_dataset, numbers, position_jacobian, predicted_rms_position,
     random_candidates, random_postures, visiting_order, with_validation_weight,
 };
 use mrrcal::setup::{prepare_problem, ModelSpec};
@@ -120,6 +120,21 @@ fn designed_postures_beat_random_ones_and_the_prediction_holds() {
         (svd - predicted).abs() <= 1e-6 * predicted,
         "{svd} vs {predicted}"
     );
+    // κ and O1–O4 of the report are those of `analyze` on the designed set (the column
+    // scaling makes them independent of the rows' common σ).
+    let row = numbers(&model, Criterion::I, &design.chosen, &validation_rows);
+    let id = &analysis.identifiability;
+    let o = (row.observability, id.observability);
+    for (a, b) in [
+        (row.condition, id.condition_number),
+        (o.0.o1, o.1.o1),
+        (o.0.o2, o.1.o2),
+        (o.0.o3, o.1.o3),
+        (o.0.o4, o.1.o4),
+    ] {
+        assert!((a - b).abs() <= 1e-9 * b.abs(), "{a} vs {b}");
+    }
+    assert_eq!(row.rms, Some(predicted));
 
     let (mut designed_sq, mut designed_rms, mut random_rms, mut random_same_rms) =
         (Vec::new(), Vec::new(), Vec::new(), Vec::new());
@@ -352,6 +367,69 @@ fn the_command_writes_a_plan_and_a_report() {
     assert!(
         md.contains("| 9 |") && md.contains("| 11 |") && !md.contains("| 12 |"),
         "{md}"
+    );
+    let table: Vec<Vec<String>> = md
+        .lines()
+        .filter(|l| l.starts_with("| ") && l.as_bytes()[2].is_ascii_digit())
+        .map(|l| {
+            l.trim_matches('|')
+                .split('|')
+                .map(|f| f.trim().to_string())
+                .collect()
+        })
+        .collect();
+    assert_eq!(table.len(), 3);
+    let svg = std::fs::read_to_string(dir.path().join("design.svg")).unwrap();
+    assert!(
+        svg.starts_with("<svg") && svg.matches("<polyline").count() >= 2,
+        "{svg}"
+    );
+    assert!(md.contains("](design.svg)"));
+    // --target: the first K whose predicted RMS (column 8) reaches it, designed and random.
+    let rms = |row: &Vec<String>, c: usize| row[c].parse::<f64>().unwrap_or(f64::INFINITY);
+    let target = 0.5 * (rms(&table[0], 7) + rms(&table[2], 7));
+    let printed = ok(mrrcal(&[
+        "design",
+        "--robot",
+        "arm6",
+        "--candidates",
+        "300",
+        "--poses",
+        "11",
+        "--target",
+        &format!("{target}"),
+        "--out",
+        plan.to_str().unwrap(),
+    ]));
+    let first = table.iter().find(|r| rms(r, 7) <= target).unwrap()[0].clone();
+    assert_ne!(first, "9");
+    assert!(
+        printed.contains(&format!(
+            "designed K = {first}, random (median) not reached with K ≤ 11"
+        )),
+        "{printed}"
+    );
+    assert!(
+        table.iter().all(|r| rms(r, 10) > target),
+        "the random sets reach {target}"
+    );
+
+    // --evaluate: the plan's numbers are the report's row for K = 11 (same seed, so the
+    // same candidates and validation postures).
+    let printed = ok(mrrcal(&[
+        "design",
+        "--robot",
+        "arm6",
+        "--candidates",
+        "300",
+        "--evaluate",
+        plan.to_str().unwrap(),
+    ]));
+    let row = printed.lines().find(|l| l.starts_with("| 11 |")).unwrap();
+    let fields: Vec<&str> = row.trim_matches('|').split('|').map(str::trim).collect();
+    assert_eq!(
+        fields[..8],
+        table[2][..8].iter().map(String::as_str).collect::<Vec<_>>()[..]
     );
 
     // The plan, read back as candidates, designs itself: every row is chosen.

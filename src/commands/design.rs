@@ -15,6 +15,7 @@ use crate::commands::{count_in, MAX_POSES};
 use crate::error::CliError;
 use crate::inputs::read_text;
 use crate::output::Outputs;
+use crate::report::plots;
 use crate::setup::{prepare_problem, ModelSpec, SetupRecord};
 use clap::Args;
 use mrrcal_problems::calibration::{CalibrationProblem, Weights};
@@ -25,13 +26,14 @@ use mrrcal_problems::measurement::{Dataset, Measurement, MeasurementKind, Observ
 use mrrcal_problems::robot::Robot;
 use mrrcal_problems::simulate::{check_limits, random_joint_values};
 use mrrcal_solvers::design::{Candidates, Criterion};
+use mrrcal_solvers::identifiability::{analyze, Observability, DEFAULT_RANK_TOLERANCE};
 use mrrcal_solvers::problem::{Jacobian, Matrix, Residuals, Vector};
-use nalgebra::{Cholesky, SymmetricEigen, Vector3};
+use nalgebra::{Cholesky, Vector3};
 use rand::seq::index::sample;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use std::fmt::Write;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 /// Random validation postures of the predicted RMS.
 pub const VALIDATION_POSTURES: usize = 500;
@@ -73,11 +75,19 @@ pub struct DesignArgs {
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
     /// The measurement plan (CSV, joint columns only).
-    #[arg(long)]
-    pub out: PathBuf,
-    /// The report (Markdown): criterion, κ and predicted RMS against K.
+    #[arg(long, required_unless_present = "evaluate")]
+    pub out: Option<PathBuf>,
+    /// The report (Markdown): criterion, κ, O1–O4 and predicted RMS against K, with the
+    /// plot of the predicted RMS beside it (same name, `.svg`).
     #[arg(long)]
     pub report: Option<PathBuf>,
+    /// Say how many postures reach this predicted RMS position error (e.g. 0.1mm).
+    #[arg(long)]
+    pub target: Option<String>,
+    /// Print the numbers of the given plan (a CSV of joint columns, as `--out` writes it)
+    /// instead of designing one: the same as the report's, for its size.
+    #[arg(long, value_name = "PLAN")]
+    pub evaluate: Option<String>,
     /// The calibration model (--sigma-pos and --sigma-rot are also the noise of the
     /// Cramér–Rao bound; default 1e-5 m and 1e-5 rad).
     #[command(flatten)]
@@ -235,18 +245,6 @@ pub fn predicted_rms_position(information: &Matrix, validation: &Matrix) -> Opti
     let l = Cholesky::new(information.clone())?.unpack();
     let x = l.solve_lower_triangular(&validation.transpose())?;
     Some((x.norm_squared() / (validation.nrows() / 3) as f64).sqrt())
-}
-
-/// Condition number √(λ_max/λ_min) of J from its information M = JᵀJ (∞ when singular).
-pub fn condition_number(information: &Matrix) -> f64 {
-    let e = SymmetricEigen::new(information.clone()).eigenvalues;
-    let max = e.iter().copied().fold(0.0, f64::max);
-    let min = e.iter().copied().fold(f64::INFINITY, f64::min);
-    if min > 0.0 {
-        (max / min).sqrt()
-    } else {
-        f64::INFINITY
-    }
 }
 
 /// An axis-aligned box [min, max] per coordinate (m): the tracker's visible volume.
@@ -434,28 +432,45 @@ pub fn read_candidates(path: &str, robot: &Robot, kind: MeasurementKind) -> Resu
     Ok(postures)
 }
 
-/// One row of the report: the numbers of a set of postures.
+/// The numbers of a set of postures: a row of the report.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SetNumbers {
     /// The criterion value (`None`: singular information).
     pub criterion: Option<f64>,
-    /// Condition number of the noise-weighted J.
+    /// Condition number κ of the column-scaled, noise-weighted J (as `mrrcal analyze`).
     pub condition: f64,
+    /// The observability indices O1–O4 of the same J
+    /// ([`mrrcal_solvers::identifiability`]).
+    pub observability: Observability,
     /// Predicted RMS position error on the validation postures (m).
     pub rms: Option<f64>,
 }
 
-/// The numbers of the candidate set `chosen`.
+/// The numbers of the candidate set `chosen`: the criterion, κ and O1–O4 of the
+/// identifiability analysis ([`analyze`]) of its stacked blocks, and the predicted RMS.
 pub fn numbers(
     model: &DesignModel,
     criterion: Criterion,
     chosen: &[usize],
     validation: &Matrix,
 ) -> SetNumbers {
-    let m = model.candidates.information(chosen);
+    let c = &model.candidates;
+    let rows: usize = chosen.iter().map(|&i| c.block(i).nrows()).sum();
+    let mut stacked = Matrix::zeros(rows, c.params());
+    let mut at = 0;
+    for &i in chosen {
+        let b = c.block(i);
+        stacked.rows_mut(at, b.nrows()).copy_from(b);
+        at += b.nrows();
+    }
+    let names: Vec<String> = model.problem.parameters().into_iter().map(|p| p.name).collect();
+    let id = analyze(&stacked, &names, DEFAULT_RANK_TOLERANCE);
+    let full = id.rank == c.params();
+    let m = c.information(chosen);
     SetNumbers {
-        criterion: model.candidates.value(criterion, chosen),
-        condition: condition_number(&m),
+        criterion: c.value(criterion, chosen),
+        condition: if full { id.condition_number } else { f64::INFINITY },
+        observability: id.observability,
         rms: predicted_rms_position(&m, validation),
     }
 }
@@ -470,12 +485,13 @@ fn median(mut v: Vec<f64>) -> f64 {
     }
 }
 
-/// The median numbers of `sets` random sets of `k` candidates (an unset criterion or
-/// RMS counts as +∞ or −∞, whichever is worse).
+/// The median numbers of [`RANDOM_SETS`] random sets of `k` of the first `pool`
+/// candidates, each number's median apart (an unset criterion or RMS counts as +∞ or
+/// −∞, whichever is worse).
 pub fn random_numbers(
     model: &DesignModel,
     criterion: Criterion,
-    k: usize,
+    (k, pool): (usize, usize),
     validation: &Matrix,
     rng: &mut ChaCha8Rng,
 ) -> SetNumbers {
@@ -489,19 +505,66 @@ pub fn random_numbers(
             numbers(
                 model,
                 criterion,
-                &sample(rng, model.candidates.len(), k).into_vec(),
+                &sample(rng, pool, k.min(pool)).into_vec(),
                 validation,
             )
         })
         .collect();
     let finite = |x: f64| x.is_finite().then_some(x);
+    let of = |f: fn(&SetNumbers) -> f64| median(all.iter().map(f).collect());
     SetNumbers {
         criterion: finite(median(all.iter().map(|s| s.criterion.unwrap_or(worst)).collect())),
-        condition: median(all.iter().map(|s| s.condition).collect()),
-        rms: finite(median(
-            all.iter().map(|s| s.rms.unwrap_or(f64::INFINITY)).collect(),
-        )),
+        condition: of(|s| s.condition),
+        observability: Observability {
+            o1: of(|s| s.observability.o1),
+            o2: of(|s| s.observability.o2),
+            o3: of(|s| s.observability.o3),
+            o4: of(|s| s.observability.o4),
+        },
+        rms: finite(of(|s| s.rms.unwrap_or(f64::INFINITY))),
     }
+}
+
+/// A row of the per-K table: the designed set of K and the median random set of K.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PerK {
+    /// Number of postures K.
+    pub k: usize,
+    /// The designed set's numbers.
+    pub designed: SetNumbers,
+    /// The median of the random sets' numbers.
+    pub random: SetNumbers,
+}
+
+/// The per-K table: for each K of `ks` the design (greedy + exchange) and the median
+/// random set.
+pub fn per_k(
+    model: &DesignModel,
+    criterion: Criterion,
+    ks: std::ops::RangeInclusive<usize>,
+    validation: &Matrix,
+    rng: &mut ChaCha8Rng,
+) -> Vec<PerK> {
+    ks.map(|k| {
+        let d = model.candidates.design(criterion, k);
+        PerK {
+            k,
+            designed: numbers(model, criterion, &d.chosen, validation),
+            random: random_numbers(model, criterion, (k, model.candidates.len()), validation, rng),
+        }
+    })
+    .collect()
+}
+
+/// The smallest K of `rows` whose designed and whose random predicted RMS reach
+/// `target` (m).
+pub fn poses_for_target(rows: &[PerK], target: f64) -> (Option<usize>, Option<usize>) {
+    let first = |f: fn(&PerK) -> Option<f64>| {
+        rows.iter()
+            .find(|r| f(r).is_some_and(|rms| rms <= target))
+            .map(|r| r.k)
+    };
+    (first(|r| r.designed.rms), first(|r| r.random.rms))
 }
 
 fn num(x: Option<f64>) -> String {
@@ -509,7 +572,59 @@ fn num(x: Option<f64>) -> String {
         .map_or("—".into(), |v| format!("{v:.4e}"))
 }
 
-/// Write the plan (and the report).
+/// The sentence of `--target`: how many postures reach it, designed and random; for
+/// `--evaluate` (one row, the plan's), whether the plan and random sets of its size do.
+fn target_sentence(rows: &[PerK], target: f64, evaluate: bool) -> String {
+    let last = rows.last().map_or(0, |r| r.k);
+    let (designed, random) = poses_for_target(rows, target);
+    let say = |k: Option<usize>| match (evaluate, k) {
+        (true, Some(_)) => "reached".to_string(),
+        (true, None) => "not reached".to_string(),
+        (false, Some(k)) => format!("K = {k}"),
+        (false, None) => format!("not reached with K ≤ {last} (raise --poses)"),
+    };
+    let what = if evaluate { "the plan" } else { "designed" };
+    format!(
+        "predicted RMS position error ≤ {target:e} m: {what} {}, random (median) {}",
+        say(designed),
+        say(random)
+    )
+}
+
+/// The table's header and one line per row (Markdown).
+fn table(rows: &[PerK]) -> String {
+    let mut out = String::from(
+        "| K | criterion | κ | O1 | O2 | O3 | O4 | predicted RMS (m) | random criterion | random κ | random predicted RMS (m) |\n\
+         |---|---|---|---|---|---|---|---|---|---|---|\n",
+    );
+    for r in rows {
+        let (d, x) = (&r.designed, &r.random);
+        let o = &d.observability;
+        let _ = writeln!(
+            out,
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
+            r.k,
+            num(d.criterion),
+            num(Some(d.condition)),
+            num(Some(o.o1)),
+            num(Some(o.o2)),
+            num(Some(o.o3)),
+            num(Some(o.o4)),
+            num(d.rms),
+            num(x.criterion),
+            num(Some(x.condition)),
+            num(x.rms)
+        );
+    }
+    out
+}
+
+/// The plot of the report, beside it: `design.md` → `design.svg`.
+pub fn plot_path(report: &Path) -> PathBuf {
+    report.with_extension("svg")
+}
+
+/// Write the plan (and the report), or with `--evaluate` the numbers of a given plan.
 pub fn run(args: &DesignArgs) -> Result<(), CliError> {
     let robot = args.robot.source()?.load()?;
     let kind = MeasurementKind::parse(&args.kind).ok_or_else(|| {
@@ -535,6 +650,12 @@ pub fn run(args: &DesignArgs) -> Result<(), CliError> {
     if !(sigma_pos > 0.0 && sigma_rot > 0.0) {
         return Err(CliError::Usage("--sigma-pos and --sigma-rot must be > 0".into()));
     }
+    let target = args
+        .target
+        .as_deref()
+        .map(|t| parse_length(t, "--target"))
+        .transpose()?;
+    let tool_box = args.tool_box.as_deref().map(ToolBox::parse).transpose()?;
     let spec = args.model.spec(Defaults::MEASURED)?;
     let mut outputs = Outputs::new();
     for input in args
@@ -543,12 +664,15 @@ pub fn run(args: &DesignArgs) -> Result<(), CliError> {
         .iter()
         .chain(&args.robot.urdf)
         .chain(&args.candidates_file)
+        .chain(&args.evaluate)
     {
         outputs.input(input);
     }
-    outputs.output(&args.out);
-    if let Some(r) = &args.report {
-        outputs.output(r);
+    for path in args.out.iter().chain(&args.report) {
+        outputs.output(path);
+    }
+    if let (Some(r), None) = (&args.report, &args.evaluate) {
+        outputs.output(plot_path(r));
     }
     check_limits(&robot).map_err(CliError::Usage)?;
     let mut rng = ChaCha8Rng::seed_from_u64(args.seed);
@@ -562,35 +686,84 @@ pub fn run(args: &DesignArgs) -> Result<(), CliError> {
         ),
     };
     let generated = postures.len();
-    let postures = match &args.tool_box {
-        Some(text) => ToolBox::parse(text)?.filter(&robot, postures)?,
+    let mut postures = match &tool_box {
+        Some(b) => b.filter(&robot, postures)?,
         None => postures,
     };
+    let pool = postures.len();
+    // The plan to evaluate joins the candidates (after them), so that both are seen by
+    // the same model; the random sets are drawn from the candidates only.
+    if let Some(path) = &args.evaluate {
+        postures.extend(read_candidates(path, &robot, kind)?);
+    }
     let validation_postures = random_postures(&robot, VALIDATION_POSTURES, &mut rng);
     outputs.check()?;
     let model = design_model(robot.clone(), kind, &postures, &spec, sigma_pos, sigma_rot)?;
     let p = model.candidates.params();
     let rows = model.problem.rows_per_measurement();
-    let minimum = p.div_ceil(rows);
-    let poses = count_in(args.poses, "--poses", minimum.max(1), postures.len()).map_err(|e| {
-        CliError::Usage(format!(
-            "{e}: the model has {p} identifiable parameters and a {} posture gives {rows} rows; \
-             there are {} candidates",
-            kind.as_str(),
-            postures.len()
-        ))
-    })?;
+    let minimum = p.div_ceil(rows).max(1);
     for note in &model.setup.notes {
         crate::outln!("note: {note}");
     }
-    if args.tool_box.is_some() {
-        crate::outln!(
-            "note: --tool-box kept {} of {generated} candidates",
-            postures.len()
-        );
+    if tool_box.is_some() {
+        crate::outln!("note: --tool-box kept {pool} of {generated} candidates");
     }
     let validation = position_jacobian(&model.problem, &validation_postures)?;
     let model = with_validation_weight(model, &validation)?;
+    let header = format!(
+        "{pool} candidates, {} measurements, {p} identifiable parameters (unseen fixed: {}), \
+         criterion {} ({}), σ_pos = {sigma_pos:e} m, σ_rot = {sigma_rot:e} rad, seed {}.\n\n\
+         Predicted RMS: the Cramér–Rao RMS position error of the calibrated model on \
+         {VALIDATION_POSTURES} random postures. Random: the median of {RANDOM_SETS} random sets \
+         of the same size from the candidates. κ and O1–O4: condition number and observability \
+         indices of the column-scaled, noise-weighted Jacobian (as `mrrcal analyze`).\n",
+        kind.as_str(),
+        if model.setup.fixed_unseen.is_empty() {
+            "none".to_string()
+        } else {
+            model.setup.fixed_unseen.join(", ")
+        },
+        criterion.as_str(),
+        match criterion {
+            Criterion::D => "log det M",
+            Criterion::A => "trace M⁻¹",
+            Criterion::E => "λ_min M",
+            Criterion::I => "predicted mean square position error, m²",
+        },
+        args.seed
+    );
+    if let Some(path) = &args.evaluate {
+        let plan: Vec<usize> = (pool..postures.len()).collect();
+        let row = PerK {
+            k: plan.len(),
+            designed: numbers(&model, criterion, &plan, &validation),
+            random: random_numbers(&model, criterion, (plan.len(), pool), &validation, &mut rng),
+        };
+        let mut text = format!(
+            "# Evaluation of the plan {path}\n\n{} postures; {header}\n{}",
+            plan.len(),
+            table(&[row])
+        );
+        if let Some(t) = target {
+            let _ = writeln!(text, "\n{}", target_sentence(&[row], t, true));
+        }
+        crate::outln!("{text}");
+        if let Some(r) = &args.report {
+            outputs.add(r, text);
+        }
+        return outputs.commit();
+    }
+    let out = args
+        .out
+        .as_ref()
+        .ok_or_else(|| CliError::Usage("--out: the plan's path is required without --evaluate".into()))?;
+    let poses = count_in(args.poses, "--poses", minimum, pool).map_err(|e| {
+        CliError::Usage(format!(
+            "{e}: the model has {p} identifiable parameters and a {} candidate gives {rows} rows; \
+             there are {pool} candidates",
+            kind.as_str(),
+        ))
+    })?;
     let design = model.candidates.design(criterion, poses);
     let chosen: Vec<Vec<f64>> = design
         .chosen
@@ -606,94 +779,51 @@ pub fn run(args: &DesignArgs) -> Result<(), CliError> {
             .join(",");
         csv.push('\n');
     }
-    outputs.add(&args.out, csv);
+    outputs.add(out, csv);
     let designed = numbers(&model, criterion, &design.chosen, &validation);
     crate::outln!(
-        "chose {poses} of {} candidates ({} criterion {}: greedy {}, {} exchange swaps); \
+        "chose {poses} of {pool} candidates ({} criterion {}: greedy {}, {} exchange swaps); \
          predicted RMS position error {} m on {VALIDATION_POSTURES} random postures",
-        postures.len(),
         criterion.as_str(),
         num(design.value),
         num(design.greedy_value),
         design.swaps,
         num(designed.rms)
     );
-    if let Some(path) = &args.report {
-        let text = report(
-            &model,
-            criterion,
-            minimum..=poses,
-            &validation,
-            &mut rng,
-            args,
-            sigma_pos,
-            sigma_rot,
-        );
-        outputs.add(path, text);
+    if args.report.is_some() || target.is_some() {
+        let rows = per_k(&model, criterion, minimum..=poses, &validation, &mut rng);
+        let sentence = target.map(|t| target_sentence(&rows, t, false));
+        if let Some(s) = &sentence {
+            crate::outln!("{s}");
+        }
+        if let Some(path) = &args.report {
+            let svg = plot_path(path);
+            let mut text = format!("# Measurement design\n\n{header}\n");
+            if let Some(s) = &sentence {
+                let _ = writeln!(text, "{s}.\n");
+            }
+            let _ = writeln!(
+                text,
+                "![Predicted RMS against K]({})\n\n{}",
+                svg.file_name()
+                    .map_or(String::new(), |n| n.to_string_lossy().into_owned()),
+                table(&rows)
+            );
+            let curves: Vec<(usize, Option<f64>, Option<f64>)> =
+                rows.iter().map(|r| (r.k, r.designed.rms, r.random.rms)).collect();
+            outputs.add(
+                &svg,
+                plots::predicted_rms_against_k(&curves).map_err(CliError::Output)?,
+            );
+            outputs.add(path, text);
+        }
     }
     outputs.commit()?;
-    crate::outln!("wrote {}", args.out.display());
+    for path in std::iter::once(out).chain(&args.report) {
+        crate::outln!("wrote {}", path.display());
+    }
     if let Some(r) = &args.report {
-        crate::outln!("wrote {}", r.display());
+        crate::outln!("wrote {}", plot_path(r).display());
     }
     Ok(())
-}
-
-/// The report: for each K the designed set's and the median random set's numbers.
-#[allow(clippy::too_many_arguments)]
-fn report(
-    model: &DesignModel,
-    criterion: Criterion,
-    ks: std::ops::RangeInclusive<usize>,
-    validation: &Matrix,
-    rng: &mut ChaCha8Rng,
-    args: &DesignArgs,
-    sigma_pos: f64,
-    sigma_rot: f64,
-) -> String {
-    let mut out = String::new();
-    let _ = writeln!(
-        out,
-        "# Measurement design\n\n{} candidates, {} measurements, {} identifiable parameters \
-         (unseen fixed: {}), criterion {} ({}), σ_pos = {sigma_pos:e} m, σ_rot = {sigma_rot:e} rad, seed {}.\n\n\
-         Predicted RMS: the Cramér–Rao RMS position error of the calibrated model on \
-         {VALIDATION_POSTURES} random postures. Random: the median of {RANDOM_SETS} random sets \
-         of the same size. κ: condition number of the noise-weighted Jacobian.\n",
-        model.candidates.len(),
-        model.problem.dataset().kind.as_str(),
-        model.candidates.params(),
-        if model.setup.fixed_unseen.is_empty() {
-            "none".to_string()
-        } else {
-            model.setup.fixed_unseen.join(", ")
-        },
-        criterion.as_str(),
-        match criterion {
-            Criterion::D => "log det M",
-            Criterion::A => "trace M⁻¹",
-            Criterion::E => "λ_min M",
-            Criterion::I => "predicted mean square position error, m²",
-        },
-        args.seed
-    );
-    let _ = writeln!(
-        out,
-        "| K | criterion | κ | predicted RMS (m) | random criterion | random κ | random predicted RMS (m) |\n|---|---|---|---|---|---|---|"
-    );
-    for k in ks {
-        let d = model.candidates.design(criterion, k);
-        let designed = numbers(model, criterion, &d.chosen, validation);
-        let random = random_numbers(model, criterion, k, validation, rng);
-        let _ = writeln!(
-            out,
-            "| {k} | {} | {} | {} | {} | {} | {} |",
-            num(designed.criterion),
-            num(Some(designed.condition)),
-            num(designed.rms),
-            num(random.criterion),
-            num(Some(random.condition)),
-            num(random.rms)
-        );
-    }
-    out
 }

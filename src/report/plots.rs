@@ -5,6 +5,8 @@
 //! - [`convergence`]: cost ½‖r‖² of the best point so far against residual
 //!   evaluations, log–log; per solver the median over runs (line) and the
 //!   inter-quartile band; the median reference cost dashed.
+//! - [`predicted_rms_against_k`]: `mrrcal design`'s predicted RMS position error
+//!   against the number of postures K, designed and median random sets, log y.
 //! - [`ecdf`]: the runtime ECDF over the relative gap targets (COCO), fraction of
 //!   (run, target) pairs reached against residual evaluations, log x.
 
@@ -245,6 +247,65 @@ pub fn ecdf(c: &Comparison, level: usize, title: &str) -> Result<String, String>
                 .draw_series(LineSeries::new(points, col.stroke_width(2)))
                 .map_err(err)?;
             entries.push((c.solvers[s].label.clone(), Mark::Line(col)));
+        }
+        legend(&right, &entries)?;
+        root.present().map_err(err)?;
+    }
+    Ok(svg)
+}
+
+/// `mrrcal design`'s plot: the predicted RMS position error (m, log scale) against K
+/// for the designed set and the median random set; `points` are (K, designed, random),
+/// a missing value (singular information) left out of its curve.
+pub fn predicted_rms_against_k(points: &[(usize, Option<f64>, Option<f64>)]) -> Result<String, String> {
+    let positive = |v: &Option<f64>| v.filter(|v| v.is_finite() && *v > 0.0);
+    let (lo, hi) = decade_range(
+        points
+            .iter()
+            .flat_map(|(_, d, r)| [positive(d), positive(r)])
+            .flatten(),
+    );
+    let k0 = points.iter().map(|p| p.0).min().unwrap_or(0) as f64;
+    let k1 = (points.iter().map(|p| p.0).max().unwrap_or(1) as f64).max(k0 + 1.0);
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, SIZE).into_drawing_area();
+        root.fill(&WHITE).map_err(err)?;
+        let (left, right) = root.split_horizontally(CHART_WIDTH);
+        let mut chart = ChartBuilder::on(&left)
+            .caption(
+                "Predicted RMS position error against the number of postures",
+                ("sans-serif", 22),
+            )
+            .margin(15)
+            .x_label_area_size(45)
+            .y_label_area_size(70)
+            .build_cartesian_2d(k0..k1, (lo..hi).log_scale())
+            .map_err(err)?;
+        chart
+            .configure_mesh()
+            .x_desc("postures K")
+            .y_desc("predicted RMS position error (m)")
+            .x_label_formatter(&|v| format!("{v:.0}"))
+            .y_label_formatter(&|v| tick(*v))
+            .label_style(("sans-serif", 16))
+            .axis_desc_style(("sans-serif", 16))
+            .draw()
+            .map_err(err)?;
+        let mut entries = Vec::new();
+        for (i, label) in ["designed", "random (median of 20)"].into_iter().enumerate() {
+            let col = colour(i);
+            let curve: Vec<(f64, f64)> = points
+                .iter()
+                .filter_map(|(k, d, r)| positive(if i == 0 { d } else { r }).map(|v| (*k as f64, v)))
+                .collect();
+            chart
+                .draw_series(LineSeries::new(curve.clone(), col.stroke_width(2)))
+                .map_err(err)?;
+            chart
+                .draw_series(curve.into_iter().map(|p| Circle::new(p, 3, col.filled())))
+                .map_err(err)?;
+            entries.push((label.to_string(), Mark::Line(col)));
         }
         legend(&right, &entries)?;
         root.present().map_err(err)?;
