@@ -1,9 +1,8 @@
 //! Optimal pose selection (`mrrcal_solvers::design`), D criterion, blocks of 3 rows
-//! (position measurements) × 60 parameters, K = 30: greedy on 5000 candidates (issue
-//! 13's size; goal: the whole design under 2 s on a 2-core machine), and greedy +
-//! exchange on 1000 (so that the quick pass stays a few seconds; on 5000 it took
-//! 2.6 s, docs/design.md). The blocks are random: the cost does not depend on where
-//! they come from.
+//! (position measurements) × 60 parameters, K = 30, 5000 candidates (issue 13's size;
+//! goal: the whole design under 2 s on a 2-core machine): greedy alone, and greedy +
+//! exchange (the exchange by leverages, docs/design.md). The blocks are random: the
+//! cost does not depend on where they come from.
 //! Quick mode: `cargo bench --bench design -- --warm-up-time 1 --measurement-time 2`.
 
 use criterion::{criterion_group, criterion_main, Criterion};
@@ -24,14 +23,14 @@ fn candidates(n: usize) -> Candidates {
 }
 
 fn design(c: &mut Criterion) {
-    let (large, small) = (candidates(5000), candidates(1000));
+    let large = candidates(5000);
     let mut group = c.benchmark_group("design 60 parameters K=30");
     group.sample_size(10);
     group.bench_function("greedy 5000", |b| {
         b.iter(|| black_box(large.greedy(Optimality::D, 30)))
     });
-    group.bench_function("greedy+exchange 1000", |b| {
-        b.iter(|| black_box(small.design(Optimality::D, 30)))
+    group.bench_function("greedy+exchange 5000", |b| {
+        b.iter(|| black_box(large.design(Optimality::D, 30)))
     });
     group.finish();
 }

@@ -28,12 +28,15 @@
 //!   - I: trace(S⁻¹ (CU)ᵀ(CU)), the same with the weight W = CᵀC (A is C = I);
 //!   - E: λ_min(B + JᵀJ), by a symmetric eigen-decomposition (p³ per candidate).
 //!
-//!   Each is an mᵢ × mᵢ problem after O(mᵢ p²) triangular solves, so a step over N
-//!   candidates costs O(N m p²).
+//!   Each is an mᵢ × mᵢ problem after O(mᵢ p²) triangular solves — batched: one
+//!   blocked solve on all the candidates' rows — so a step over N candidates costs
+//!   O(N m p²).
 //! - **Fedorov exchange**: for each chosen s in turn, B = M − JₛᵀJₛ; if the best
 //!   unchosen j gains more on B than s does, s is replaced by j. Passes repeat until a
 //!   whole pass makes no swap (each swap strictly improves the criterion, so this
 //!   ends); M is rebuilt from its blocks after each swap, so no drift accumulates.
+//!   For D, once the set has p rows, the gains come from the leverages of M instead
+//!   (`exchange_d`): O(N m² p) per slot.
 //!
 //! Ties go to the lowest candidate index: the result is deterministic, and the same
 //! with any number of threads (the gains are computed independently, in parallel).
@@ -128,6 +131,10 @@ fn smallest_eigenvalue(m: &Matrix) -> f64 {
 #[derive(Debug, Clone)]
 pub struct Candidates {
     blocks: Vec<Matrix>,
+    /// The blocks stacked (Σ mᵢ × p), candidate i's rows from `offsets[i]`: the whole
+    /// set's products are then one blocked matrix product ([`product`]).
+    stacked: Matrix,
+    offsets: Vec<usize>,
     params: usize,
     ridge: f64,
     /// The weight rows C of criterion I, reduced to p × p (R of C = QR).
@@ -157,8 +164,18 @@ impl Candidates {
         let mean_diagonal =
             blocks.iter().map(|b| b.norm_squared()).sum::<f64>() / (blocks.len() * params) as f64;
         let ridge = RIDGE * if mean_diagonal > 0.0 { mean_diagonal } else { 1.0 };
+        let mut offsets = vec![0];
+        for b in &blocks {
+            offsets.push(offsets.last().copied().unwrap_or(0) + b.nrows());
+        }
+        let mut stacked = Matrix::zeros(offsets[blocks.len()], params);
+        for (b, &at) in blocks.iter().zip(&offsets) {
+            stacked.rows_mut(at, b.nrows()).copy_from(b);
+        }
         Ok(Candidates {
             blocks,
+            stacked,
+            offsets,
             params,
             ridge,
             weight: None,
@@ -232,44 +249,70 @@ impl Candidates {
         let Some(chol) = Cholesky::new(base.clone()) else {
             return vec![f64::NEG_INFINITY; among.len()];
         };
+        if criterion == Criterion::E {
+            return among
+                .par_iter()
+                .map(|&j| {
+                    let mut m = base.clone();
+                    m.gemm_tr(1.0, &self.blocks[j], &self.blocks[j], 1.0);
+                    smallest_eigenvalue(&m)
+                })
+                .collect();
+        }
+        // W = L⁻¹ Jⱼᵀ and U = L⁻ᵀ W of every candidate of `among` at once: two blocked
+        // triangular solves on their stacked blocks (p × Σ mⱼ) instead of small ones.
         let l = chol.l();
+        let l_view = faer::MatRef::from_column_major_slice(l.as_slice(), self.params, self.params);
+        let mut at = Vec::with_capacity(among.len());
+        let mut rows = 0;
+        for &j in among {
+            at.push(rows);
+            rows += self.offsets[j + 1] - self.offsets[j];
+        }
+        let mut w_all = Matrix::zeros(self.params, rows);
+        for (&j, &a) in among.iter().zip(&at) {
+            w_all
+                .columns_mut(a, self.blocks[j].nrows())
+                .tr_copy_from(&self.blocks[j]);
+        }
+        let (p, r) = w_all.shape();
+        faer::linalg::triangular_solve::solve_lower_triangular_in_place(
+            l_view,
+            faer::MatMut::from_column_major_slice_mut(w_all.as_mut_slice(), p, r),
+            faer::Par::Seq,
+        );
+        let u_all = (criterion != Criterion::D).then(|| {
+            let mut u = w_all.clone();
+            faer::linalg::triangular_solve::solve_upper_triangular_in_place(
+                l_view.transpose(),
+                faer::MatMut::from_column_major_slice_mut(u.as_mut_slice(), p, r),
+                faer::Par::Seq,
+            );
+            u
+        });
         among
             .par_iter()
-            .map(|&j| {
-                let jt = self.blocks[j].transpose();
-                match criterion {
-                    Criterion::E => {
-                        let mut m = base.clone();
-                        m.gemm(1.0, &jt, &self.blocks[j], 1.0);
-                        smallest_eigenvalue(&m)
-                    }
-                    Criterion::D | Criterion::A | Criterion::I => {
-                        let Some(w) = l.solve_lower_triangular(&jt) else {
-                            return f64::NEG_INFINITY;
-                        };
-                        let mut s = w.tr_mul(&w);
-                        for k in 0..s.nrows() {
-                            s[(k, k)] += 1.0;
-                        }
-                        let Some(sc) = Cholesky::<f64, Dyn>::new(s) else {
-                            return f64::NEG_INFINITY;
-                        };
-                        if criterion == Criterion::D {
-                            2.0 * sc.l_dirty().diagonal().iter().map(|d| d.ln()).sum::<f64>()
-                        } else {
-                            let Some(mut u) = l.tr_solve_lower_triangular(&w) else {
-                                return f64::NEG_INFINITY;
-                            };
-                            if criterion == Criterion::I {
-                                match &self.weight {
-                                    Some(c) => u = c * u,
-                                    None => return f64::NEG_INFINITY,
-                                }
-                            }
-                            (sc.inverse() * u.tr_mul(&u)).trace()
-                        }
-                    }
+            .zip(&at)
+            .map(|(&j, &at)| {
+                let m = self.blocks[j].nrows();
+                let w = w_all.columns(at, m);
+                let mut s = w.tr_mul(&w);
+                for k in 0..m {
+                    s[(k, k)] += 1.0;
                 }
+                let Some(sc) = Cholesky::<f64, Dyn>::new(s) else {
+                    return f64::NEG_INFINITY;
+                };
+                let Some(u_all) = &u_all else {
+                    return log_det(&sc);
+                };
+                let u = u_all.columns(at, m);
+                let cu = match (criterion, &self.weight) {
+                    (Criterion::I, Some(c)) => c * u,
+                    (Criterion::I, None) => return f64::NEG_INFINITY,
+                    _ => u.into_owned(),
+                };
+                (sc.inverse() * cu.tr_mul(&cu)).trace()
             })
             .collect()
     }
@@ -292,7 +335,19 @@ impl Candidates {
 
     /// Fedorov exchange passes on `chosen` until none swaps (module doc). Returns the
     /// improved set (the chosen candidates in their slots) and the number of swaps.
+    /// D takes the fast route of [`Self::exchange_d`], the same decisions.
     pub fn exchange(&self, criterion: Criterion, chosen: &[usize]) -> (Vec<usize>, usize) {
+        match criterion {
+            // Fewer rows than parameters: M is the ridge in some directions, and its
+            // explicit inverse (of the leverages) too ill-conditioned to decide on.
+            Criterion::D if self.rows(chosen) >= self.params => self.exchange_d(chosen),
+            _ => self.exchange_by_gains(criterion, chosen),
+        }
+    }
+
+    /// The exchange of [`Self::exchange`] by the gains on B = M − JₛᵀJₛ of every
+    /// candidate, each from B's Cholesky factor (O(N m p²) per slot).
+    fn exchange_by_gains(&self, criterion: Criterion, chosen: &[usize]) -> (Vec<usize>, usize) {
         let mut chosen = chosen.to_vec();
         let mut in_set = vec![false; self.len()];
         for &i in &chosen {
@@ -329,6 +384,112 @@ impl Candidates {
         (chosen, swaps)
     }
 
+    /// The number of rows of the candidates `chosen`.
+    fn rows(&self, chosen: &[usize]) -> usize {
+        chosen
+            .iter()
+            .map(|&i| self.offsets[i + 1] - self.offsets[i])
+            .sum()
+    }
+
+    /// The rows of candidate `i` in [`Self::stacked`]-shaped `matrix`.
+    fn rows_of<'a>(&self, matrix: &'a Matrix, i: usize) -> nalgebra::DMatrixView<'a, f64> {
+        matrix.rows(self.offsets[i], self.offsets[i + 1] - self.offsets[i])
+    }
+
+    /// Y = J_all M⁻¹ (Σ mᵢ × p) and every candidate's leverage block Sᵢ = Jᵢ M⁻¹ Jᵢᵀ
+    /// for the positive definite M; `None` when M cannot be factored.
+    fn leverages(&self, m: &Matrix) -> Option<(Matrix, Vec<Matrix>)> {
+        let inverse = Cholesky::new(m.clone())?.inverse();
+        let y = product(&self.stacked, false, &inverse);
+        let s = (0..self.len())
+            .into_par_iter()
+            .map(|i| self.rows_of(&self.stacked, i) * self.rows_of(&y, i).transpose())
+            .collect();
+        Some((y, s))
+    }
+
+    /// For the leverages `current` of M ([`Self::leverages`]) and the chosen `s`: the D
+    /// gain on B = M − JₛᵀJₛ of s itself and of each of `free` (see
+    /// [`Self::exchange_d`]); `None` when I − Sₛ is not positive definite.
+    fn swap_gains(
+        &self,
+        (y, leverage): &(Matrix, Vec<Matrix>),
+        s: usize,
+        free: &[usize],
+    ) -> Option<(f64, Vec<f64>)> {
+        let mut complement = -&leverage[s];
+        for k in 0..complement.nrows() {
+            complement[(k, k)] += 1.0;
+        }
+        let complement = Cholesky::new(complement)?;
+        let q = complement.inverse();
+        let x = product(&self.stacked, false, &self.rows_of(y, s).transpose());
+        let gains = free
+            .par_iter()
+            .map(|&j| {
+                let xj = self.rows_of(&x, j);
+                let mut g = &leverage[j] + xj * &q * xj.transpose();
+                for k in 0..g.nrows() {
+                    g[(k, k)] += 1.0;
+                }
+                Cholesky::new(g).map_or(f64::NEG_INFINITY, |c| log_det(&c))
+            })
+            .collect();
+        Some((-log_det(&complement), gains))
+    }
+
+    /// Fedorov exchange for D by leverages (Fedorov 1972, §3.2; Atkinson, Donev & Tobias
+    /// 2007, §12.4). With Sⱼ = Jⱼ M⁻¹ Jⱼᵀ for the current M and Xⱼ = Jⱼ M⁻¹ Jₛᵀ, the
+    /// Woodbury identity gives Jⱼ B⁻¹ Jⱼᵀ = Sⱼ + Xⱼ (I − Sₛ)⁻¹ Xⱼᵀ for B = M − JₛᵀJₛ,
+    /// so the gain of j on B is log det(I + Sⱼ + Xⱼ (I − Sₛ)⁻¹ Xⱼᵀ) and that of s
+    /// itself −log det(I − Sₛ): per slot one product J_all (M⁻¹Jₛᵀ), O(N m² p), and
+    /// an m × m determinant per candidate, where the gains of [`Self::gains`] cost
+    /// O(N m p²). The leverages are computed afresh from M after each swap and at each
+    /// pass (no drift); the decisions are those of the gains, to rounding.
+    fn exchange_d(&self, chosen: &[usize]) -> (Vec<usize>, usize) {
+        let mut chosen = chosen.to_vec();
+        let mut in_set = vec![false; self.len()];
+        for &i in &chosen {
+            in_set[i] = true;
+        }
+        let mut swaps = 0;
+        for _ in 0..MAX_PASSES {
+            let mut swapped = false;
+            let Some(mut current) = self.leverages(&self.regularised(&chosen)) else {
+                return self.exchange_by_gains(Criterion::D, &chosen);
+            };
+            for slot in 0..chosen.len() {
+                let s = chosen[slot];
+                let free: Vec<usize> = (0..self.len()).filter(|&j| !in_set[j]).collect();
+                if free.is_empty() {
+                    return (chosen, swaps);
+                }
+                let Some((own, gains)) = self.swap_gains(&current, s, &free) else {
+                    continue;
+                };
+                let best = argmax(&gains);
+                let tolerance = SWAP_TOLERANCE * gains[best].abs().max(own.abs());
+                if gains[best] > own + tolerance {
+                    let j = free[best];
+                    in_set[s] = false;
+                    in_set[j] = true;
+                    chosen[slot] = j;
+                    swaps += 1;
+                    swapped = true;
+                    match self.leverages(&self.regularised(&chosen)) {
+                        Some(fresh) => current = fresh,
+                        None => return (chosen, swaps),
+                    }
+                }
+            }
+            if !swapped {
+                break;
+            }
+        }
+        (chosen, swaps)
+    }
+
     /// Greedy selection of `k` candidates, then exchange passes: the [`Design`].
     pub fn design(&self, criterion: Criterion, k: usize) -> Design {
         let greedy = self.greedy(criterion, k);
@@ -341,6 +502,29 @@ impl Candidates {
             swaps,
         }
     }
+}
+
+/// log det A from the Cholesky factor of A.
+fn log_det(c: &Cholesky<f64, Dyn>) -> f64 {
+    2.0 * c.l_dirty().diagonal().iter().map(|d| d.ln()).sum::<f64>()
+}
+
+/// op(A)·B, op(A) = Aᵀ when `transpose_a`, by faer's blocked product (single-threaded,
+/// so that the result does not depend on the threads).
+fn product(a: &Matrix, transpose_a: bool, b: &Matrix) -> Matrix {
+    let a_view = faer::MatRef::from_column_major_slice(a.as_slice(), a.nrows(), a.ncols());
+    let a_view = if transpose_a { a_view.transpose() } else { a_view };
+    let mut c = Matrix::zeros(a_view.nrows(), b.ncols());
+    let (rows, cols) = c.shape();
+    faer::linalg::matmul::matmul(
+        faer::MatMut::from_column_major_slice_mut(c.as_mut_slice(), rows, cols),
+        faer::Accum::Replace,
+        a_view,
+        faer::MatRef::from_column_major_slice(b.as_slice(), b.nrows(), b.ncols()),
+        1.0,
+        faer::Par::Seq,
+    );
+    c
 }
 
 /// The index of the largest value (the first of equals; NaN never wins).
@@ -464,6 +648,48 @@ mod tests {
                 "{criterion:?}: exchange {x} worse than greedy {g}"
             );
             assert_eq!(d, c.design(criterion, 6));
+        }
+    }
+
+    /// The gains by leverages are the gains on B = M − JₛᵀJₛ computed from B.
+    #[test]
+    fn leverage_gains_are_the_gains() {
+        let c = random_candidates(40, 3, 8, 11);
+        let chosen = [3, 7, 9, 20, 33];
+        let current = c.leverages(&c.regularised(&chosen)).unwrap();
+        let free: Vec<usize> = (0..40).filter(|j| !chosen.contains(j)).collect();
+        for s in chosen {
+            let (own, gains) = c.swap_gains(&current, s, &free).unwrap();
+            let mut base = c.regularised(&chosen);
+            base.gemm_tr(-1.0, c.block(s), c.block(s), 1.0);
+            let direct = c.gains(Criterion::D, &base, &free);
+            let own_direct = c.gains(Criterion::D, &base, &[s])[0];
+            assert!(
+                (own - own_direct).abs() <= 1e-8 * own_direct.abs().max(1.0),
+                "{own} vs {own_direct}"
+            );
+            for (a, b) in gains.iter().zip(&direct) {
+                assert!((a - b).abs() <= 1e-8 * b.abs().max(1.0), "{a} vs {b}");
+            }
+        }
+    }
+
+    /// The fast D exchange by leverages makes the decisions of the exchange by gains.
+    #[test]
+    fn leverage_exchange_is_the_gain_exchange() {
+        for (seed, m) in [(11, 3), (12, 2), (13, 6)] {
+            let c = random_candidates(60, m, 8, seed);
+            let greedy = c.greedy(Criterion::D, 5);
+            assert!(c.rows(&greedy) >= 8);
+            let fast = c.exchange_d(&greedy);
+            assert_eq!(fast, c.exchange_by_gains(Criterion::D, &greedy));
+            // Started from a poor set, so that it has to swap.
+            let (chosen, swaps) = c.exchange_d(&[0, 1, 2, 3, 4]);
+            assert!(swaps > 0);
+            assert_eq!(
+                (chosen, swaps),
+                c.exchange_by_gains(Criterion::D, &[0, 1, 2, 3, 4])
+            );
         }
     }
 
