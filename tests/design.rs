@@ -98,6 +98,12 @@ fn designed_postures_beat_random_ones_and_the_prediction_holds() {
             .collect(),
     );
     assert!(exchanged >= greedy, "exchange {exchanged} < greedy {greedy}");
+    // The convex relaxation's certificate bounds every set of k, its rounded and
+    // exchanged set included.
+    let relaxed = model.candidates.relaxation(k);
+    let rounded = relaxed.exchanged_value.unwrap();
+    assert!(relaxed.upper_bound >= exchanged && relaxed.upper_bound >= rounded);
+    assert!(rounded >= relaxed.rounded_value.unwrap());
     assert!(
         greedy > random_log_det,
         "greedy {greedy} <= random {random_log_det}"

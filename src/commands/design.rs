@@ -25,6 +25,7 @@ use mrrcal_problems::kinematics::Chain;
 use mrrcal_problems::measurement::{Dataset, Measurement, MeasurementKind, Observation};
 use mrrcal_problems::robot::Robot;
 use mrrcal_problems::simulate::{check_limits, random_joint_values};
+use mrrcal_solvers::design::relaxation::Relaxation;
 use mrrcal_solvers::design::{Candidates, Criterion};
 use mrrcal_solvers::identifiability::{analyze, Observability, DEFAULT_RANK_TOLERANCE};
 use mrrcal_solvers::problem::{Jacobian, Matrix, Residuals, Vector};
@@ -536,20 +537,25 @@ pub struct PerK {
     pub random: SetNumbers,
 }
 
-/// The per-K table: for each K of `ks` the design (greedy + exchange) and the median
-/// random set.
+/// The per-K table: for each K of `ks` the design (greedy + exchange; for the largest
+/// K, the `plan`) and the median random set.
 pub fn per_k(
     model: &DesignModel,
     criterion: Criterion,
     ks: std::ops::RangeInclusive<usize>,
+    plan: &[usize],
     validation: &Matrix,
     rng: &mut ChaCha8Rng,
 ) -> Vec<PerK> {
     ks.map(|k| {
-        let d = model.candidates.design(criterion, k);
+        let chosen = if k == plan.len() {
+            plan.to_vec()
+        } else {
+            model.candidates.design(criterion, k).chosen
+        };
         PerK {
             k,
-            designed: numbers(model, criterion, &d.chosen, validation),
+            designed: numbers(model, criterion, &chosen, validation),
             random: random_numbers(model, criterion, (k, model.candidates.len()), validation, rng),
         }
     })
@@ -617,6 +623,16 @@ fn table(rows: &[PerK]) -> String {
         );
     }
     out
+}
+
+/// Whether the relaxation's rounded and exchanged set has a larger log det than the
+/// greedy + exchange design's `greedy` (ties to greedy + exchange).
+fn relaxation_wins(r: &Relaxation, greedy: Option<f64>) -> bool {
+    match (r.exchanged_value, greedy) {
+        (Some(x), Some(g)) => x > g,
+        (Some(_), None) => true,
+        _ => false,
+    }
 }
 
 /// The plot of the report, beside it: `design.md` → `design.svg`.
@@ -765,8 +781,32 @@ pub fn run(args: &DesignArgs) -> Result<(), CliError> {
         ))
     })?;
     let design = model.candidates.design(criterion, poses);
-    let chosen: Vec<Vec<f64>> = design
-        .chosen
+    // The D criterion's cross-check: the convex relaxation, rounded and exchanged; the
+    // better of the two sets is the plan.
+    let relaxation = (criterion == Criterion::D).then(|| model.candidates.relaxation(poses));
+    let relaxation_line = relaxation.as_ref().map(|r| {
+        format!(
+            "convex relaxation (D): log det {} at the weights after {} multiplicative updates, \
+             upper bound for any {poses} candidates {}; rounded {}, rounded + exchange {}; \
+             greedy + exchange {} — kept the {}",
+            num(Some(r.log_det)),
+            r.iterations,
+            num(Some(r.upper_bound)),
+            num(r.rounded_value),
+            num(r.exchanged_value),
+            num(design.value),
+            if relaxation_wins(r, design.value) {
+                "relaxation's"
+            } else {
+                "greedy + exchange's"
+            }
+        )
+    });
+    let chosen_set = match &relaxation {
+        Some(r) if relaxation_wins(r, design.value) => r.exchanged.clone(),
+        _ => design.chosen.clone(),
+    };
+    let chosen: Vec<Vec<f64>> = chosen_set
         .iter()
         .map(|&i| external(&robot, &postures[i]))
         .collect();
@@ -780,7 +820,7 @@ pub fn run(args: &DesignArgs) -> Result<(), CliError> {
         csv.push('\n');
     }
     outputs.add(out, csv);
-    let designed = numbers(&model, criterion, &design.chosen, &validation);
+    let designed = numbers(&model, criterion, &chosen_set, &validation);
     crate::outln!(
         "chose {poses} of {pool} candidates ({} criterion {}: greedy {}, {} exchange swaps); \
          predicted RMS position error {} m on {VALIDATION_POSTURES} random postures",
@@ -790,8 +830,18 @@ pub fn run(args: &DesignArgs) -> Result<(), CliError> {
         design.swaps,
         num(designed.rms)
     );
+    if let Some(line) = &relaxation_line {
+        crate::outln!("{line}");
+    }
     if args.report.is_some() || target.is_some() {
-        let rows = per_k(&model, criterion, minimum..=poses, &validation, &mut rng);
+        let rows = per_k(
+            &model,
+            criterion,
+            minimum..=poses,
+            &chosen_set,
+            &validation,
+            &mut rng,
+        );
         let sentence = target.map(|t| target_sentence(&rows, t, false));
         if let Some(s) = &sentence {
             crate::outln!("{s}");
@@ -801,6 +851,9 @@ pub fn run(args: &DesignArgs) -> Result<(), CliError> {
             let mut text = format!("# Measurement design\n\n{header}\n");
             if let Some(s) = &sentence {
                 let _ = writeln!(text, "{s}.\n");
+            }
+            if let Some(line) = &relaxation_line {
+                let _ = writeln!(text, "{line}.\n");
             }
             let _ = writeln!(
                 text,

@@ -41,6 +41,8 @@
 //! Ties go to the lowest candidate index: the result is deterministic, and the same
 //! with any number of threads (the gains are computed independently, in parallel).
 
+pub mod relaxation;
+
 use crate::problem::Matrix;
 use nalgebra::{Cholesky, Dyn, SymmetricEigen};
 use rayon::prelude::*;
