@@ -8,7 +8,7 @@ use common::{assert_bad_input, mrrcal, ok, stderr};
 use mrrcal::analysis::identifiability_of;
 use mrrcal::calibration_run::calibrate;
 use mrrcal::commands::design::{
-    candidate_tips, design_model, nominal_dataset, numbers, position_jacobian, predicted_rms_position,
+    candidate_tips, design_model, nominal_dataset, numbers, plan, position_jacobian, predicted_rms_position,
     random_candidates, random_postures, visiting_order, with_validation_weight,
 };
 use mrrcal::setup::{prepare_problem, ModelSpec};
@@ -194,6 +194,113 @@ fn designed_postures_beat_random_ones_and_the_prediction_holds() {
         (measured_rms / predicted - 1.0).abs() <= 0.2,
         "measured RMS {measured_rms:e} m, predicted {predicted:e} m"
     );
+}
+
+/// What calibrating on designed and on random postures gives (medians over seeds).
+#[derive(Debug)]
+struct Measured {
+    k: usize,
+    /// Median validation RMS after calibrating on the K designed postures.
+    designed: f64,
+    /// On K random postures.
+    random_k: f64,
+    /// On 2K random postures.
+    random_2k: f64,
+    /// RMS over the seeds of the designed set's validation RMS.
+    measured: f64,
+    /// The Cramér–Rao prediction for the designed set.
+    predicted: f64,
+}
+
+/// On `robot` (full model, frame known): plan K = ⌈p/3⌉ + `extra` of 1000 random
+/// candidates by `criterion` (as the command does, relaxation included for D); for each
+/// seed, inject errors N(0, 3 mm or mrad) in the model's parameters, measure the
+/// designed set, K and 2K random postures with noise σ = 10 µm, calibrate each with lm
+/// and validate on 200 noise-free random postures.
+fn measured_check(
+    robot: &Robot,
+    criterion: Criterion,
+    extra: usize,
+    seeds: std::ops::RangeInclusive<u64>,
+) -> Measured {
+    let spec = ModelSpec::default();
+    let mut rng = ChaCha8Rng::seed_from_u64(1);
+    let candidates = random_postures(robot, 1000, &mut rng);
+    let validation_postures = random_postures(robot, 200, &mut rng);
+    let model = design_model(
+        robot.clone(),
+        MeasurementKind::Position,
+        &candidates,
+        &spec,
+        SIGMA,
+        SIGMA,
+    )
+    .unwrap();
+    let validation_rows = position_jacobian(&model.problem, &validation_postures).unwrap();
+    let model = with_validation_weight(model, &validation_rows).unwrap();
+    let k = model.candidates.params().div_ceil(3) + extra;
+    let (set, _, _) = plan(&model.candidates, criterion, k);
+    let predicted = predicted_rms_position(&model.candidates.information(&set), &validation_rows).unwrap();
+    let chosen: Vec<Vec<f64>> = set.iter().map(|&i| candidates[i].clone()).collect();
+    let (mut designed, mut random_k, mut random_2k) = (Vec::new(), Vec::new(), Vec::new());
+    for seed in seeds {
+        let mut rng = ChaCha8Rng::seed_from_u64(100 + seed);
+        // The parameters held fixed as unseen would leave a model error of their own
+        // (second order, ~0.1 mm) that no choice of postures removes: errors go into
+        // the model's parameters only.
+        let normal = Normal::new(0.0, 0.003).unwrap();
+        let x = Vector::from_fn(model.candidates.params(), |_, _| normal.sample(&mut rng));
+        let truth = model.problem.corrected_robot(&x);
+        let validation = measured(&truth, &validation_postures, 0.0, &mut rng);
+        let mut rms = |postures: &[Vec<f64>], rng: &mut ChaCha8Rng| {
+            calibrated_rms(robot, &spec, &measured(&truth, postures, SIGMA, rng), &validation)
+        };
+        designed.push(rms(&chosen, &mut rng));
+        let random_set = random_postures(robot, 2 * k, &mut rng);
+        random_2k.push(rms(&random_set, &mut rng));
+        random_k.push(rms(&random_set[..k], &mut rng));
+    }
+    let measured = (designed.iter().map(|d| d * d).sum::<f64>() / designed.len() as f64).sqrt();
+    Measured {
+        k,
+        designed: median(designed),
+        random_k: median(random_k),
+        random_2k: median(random_2k),
+        measured,
+        predicted,
+    }
+}
+
+/// mrr1, D plan (the command's default), K = ⌈p/3⌉ (the fewest postures that identify
+/// the model), a few seeds: the designed K beat random K by far and come within 15 %
+/// of random 2K (issue 13 hoped for "no worse": over 50 seeds they are 8 % worse,
+/// over 30 seeds 9 % better — a tie within the seeds' scatter, docs/design.md), and
+/// the prediction holds within 20 %.
+#[test]
+fn on_mrr1_designed_postures_do_about_as_well_as_twice_as_many_random_ones() {
+    let m = measured_check(&builtin::mrr1(), Criterion::D, 0, 1..=9);
+    assert!(m.designed <= 0.5 * m.random_k, "{m:?}");
+    assert!(m.designed <= 1.15 * m.random_2k, "{m:?}");
+    assert!((m.measured / m.predicted - 1.0).abs() <= 0.2, "{m:?}");
+}
+
+/// The full measured check of issue 13: 50 seeds, arm6 and mrr1, D plans of
+/// K = ⌈p/3⌉ and ⌈p/3⌉ + 3 postures; the numbers are recorded in docs/design.md.
+/// `cargo test --release --test design -- --ignored --nocapture`.
+#[test]
+#[ignore]
+fn measured_check_50_seeds() {
+    for (name, robot) in [("arm6", builtin::arm6()), ("mrr1", builtin::mrr1())] {
+        for extra in [0, 3] {
+            let m = measured_check(&robot, Criterion::D, extra, 1..=50);
+            println!("{name} K = {}: {m:?}", m.k);
+            assert!((m.measured / m.predicted - 1.0).abs() <= 0.2, "{name}: {m:?}");
+            assert!(m.designed <= 0.8 * m.random_k, "{name}: {m:?}");
+            // Measured: designed K against random 2K, 1.08 (mrr1, K = 4) to 1.36 (arm6, K = 8).
+            let ratio = if name == "mrr1" && extra == 0 { 1.15 } else { 1.5 };
+            assert!(m.designed <= ratio * m.random_2k, "{name}: {m:?}");
+        }
+    }
 }
 
 /// The observed quantities of `data` as one vector (positions, sphere centres, distances).

@@ -26,7 +26,7 @@ use mrrcal_problems::measurement::{Dataset, Measurement, MeasurementKind, Observ
 use mrrcal_problems::robot::Robot;
 use mrrcal_problems::simulate::{check_limits, random_joint_values};
 use mrrcal_solvers::design::relaxation::Relaxation;
-use mrrcal_solvers::design::{Candidates, Criterion};
+use mrrcal_solvers::design::{Candidates, Criterion, Design};
 use mrrcal_solvers::identifiability::{analyze, Observability, DEFAULT_RANK_TOLERANCE};
 use mrrcal_solvers::problem::{Jacobian, Matrix, Residuals, Vector};
 use nalgebra::{Cholesky, Vector3};
@@ -625,6 +625,23 @@ fn table(rows: &[PerK]) -> String {
     out
 }
 
+/// The plan of `k` candidates: the greedy + exchange design and, for D, the convex
+/// relaxation's rounded and exchanged set as a cross-check (the better of the two is
+/// the plan). Returns the plan, the design and the relaxation.
+pub fn plan(
+    candidates: &Candidates,
+    criterion: Criterion,
+    k: usize,
+) -> (Vec<usize>, Design, Option<Relaxation>) {
+    let design = candidates.design(criterion, k);
+    let relaxation = (criterion == Criterion::D).then(|| candidates.relaxation(k));
+    let chosen = match &relaxation {
+        Some(r) if relaxation_wins(r, design.value) => r.exchanged.clone(),
+        _ => design.chosen.clone(),
+    };
+    (chosen, design, relaxation)
+}
+
 /// Whether the relaxation's rounded and exchanged set has a larger log det than the
 /// greedy + exchange design's `greedy` (ties to greedy + exchange).
 fn relaxation_wins(r: &Relaxation, greedy: Option<f64>) -> bool {
@@ -780,10 +797,7 @@ pub fn run(args: &DesignArgs) -> Result<(), CliError> {
             kind.as_str(),
         ))
     })?;
-    let design = model.candidates.design(criterion, poses);
-    // The D criterion's cross-check: the convex relaxation, rounded and exchanged; the
-    // better of the two sets is the plan.
-    let relaxation = (criterion == Criterion::D).then(|| model.candidates.relaxation(poses));
+    let (chosen_set, design, relaxation) = plan(&model.candidates, criterion, poses);
     let relaxation_line = relaxation.as_ref().map(|r| {
         format!(
             "convex relaxation (D): log det {} at the weights after {} multiplicative updates, \
@@ -802,10 +816,6 @@ pub fn run(args: &DesignArgs) -> Result<(), CliError> {
             }
         )
     });
-    let chosen_set = match &relaxation {
-        Some(r) if relaxation_wins(r, design.value) => r.exchanged.clone(),
-        _ => design.chosen.clone(),
-    };
     let chosen: Vec<Vec<f64>> = chosen_set
         .iter()
         .map(|&i| external(&robot, &postures[i]))
