@@ -252,7 +252,7 @@ fn measured_check(
         let x = Vector::from_fn(model.candidates.params(), |_, _| normal.sample(&mut rng));
         let truth = model.problem.corrected_robot(&x);
         let validation = measured(&truth, &validation_postures, 0.0, &mut rng);
-        let mut rms = |postures: &[Vec<f64>], rng: &mut ChaCha8Rng| {
+        let rms = |postures: &[Vec<f64>], rng: &mut ChaCha8Rng| {
             calibrated_rms(robot, &spec, &measured(&truth, postures, SIGMA, rng), &validation)
         };
         designed.push(rms(&chosen, &mut rng));
