@@ -1,13 +1,16 @@
 //! `mrrcal design`: choose the postures to measure before anyone measures
-//! (docs/design.md). The candidates (random joint values within the limits, or a
-//! user's file of reachable postures) become a dataset with dummy observations — the
-//! nominal model's own tip — so that the setup layer ([`prepare_problem`]) makes the
-//! same model as `calibrate` would, with the unseen parameters fixed; each
-//! candidate's rows of the analytic Jacobian at x = 0, divided by their noise σ, are
-//! its information block, and [`mrrcal_solvers::design`] picks K of them (greedy,
-//! then Fedorov exchange). The report predicts the RMS position error of the
-//! calibrated model on random validation postures from the Cramér–Rao bound
-//! (`crate::analysis`, module doc): RMS = √((1/N) Σₖ trace(Jₖ M⁻¹ Jₖᵀ)).
+//! (docs/design.md). The candidates (random joint values within the limits, pairs of
+//! them for the distance kind, or a user's file of reachable postures; optionally
+//! only those whose nominal tool tip lies in the tracker's box) become a dataset of
+//! their kind with the nominal model's own observations, so that the setup layer
+//! ([`prepare_problem`]) makes the same model as `calibrate` would, with the unseen
+//! parameters fixed; each candidate's rows of the analytic Jacobian at x = 0, divided
+//! by their noise σ, are its information block, and [`mrrcal_solvers::design`] picks
+//! K of them (greedy, then Fedorov exchange; for D, the convex relaxation as a
+//! cross-check, the better set kept). The report gives per K the criterion, κ and
+//! O1–O4 of [`analyze`], and predicts the RMS position error of the calibrated model
+//! on random validation postures from the Cramér–Rao bound (`crate::analysis`,
+//! module doc): RMS = √((1/N) Σₖ trace(Jₖ M⁻¹ Jₖᵀ)).
 
 use crate::analysis::row_noise;
 use crate::args::{parse_angle, parse_length, Defaults, ModelArgs, RobotArgs};

@@ -337,7 +337,8 @@ impl Candidates {
 
     /// Fedorov exchange passes on `chosen` until none swaps (module doc). Returns the
     /// improved set (the chosen candidates in their slots) and the number of swaps.
-    /// D takes the fast route of [`Self::exchange_d`], the same decisions.
+    /// D (once the set has p rows) takes the faster route by leverages, with the same
+    /// decisions (module doc).
     pub fn exchange(&self, criterion: Criterion, chosen: &[usize]) -> (Vec<usize>, usize) {
         match criterion {
             // Fewer rows than parameters: M is the ridge in some directions, and its
