@@ -4,12 +4,12 @@
 
 mod common;
 
-use common::{mrrcal, ok, stderr};
+use common::{assert_bad_input, mrrcal, ok, stderr};
 use mrrcal::analysis::identifiability_of;
 use mrrcal::calibration_run::calibrate;
 use mrrcal::commands::design::{
-    design_model, nominal_dataset, position_jacobian, predicted_rms_position, random_postures,
-    visiting_order, with_validation_weight,
+    candidate_tips, design_model, nominal_dataset, numbers, plan, position_jacobian, predicted_rms_position,
+    random_candidates, random_postures, visiting_order, with_validation_weight,
 };
 use mrrcal::setup::{prepare_problem, ModelSpec};
 use mrrcal_problems::builtin;
@@ -98,6 +98,12 @@ fn designed_postures_beat_random_ones_and_the_prediction_holds() {
             .collect(),
     );
     assert!(exchanged >= greedy, "exchange {exchanged} < greedy {greedy}");
+    // The convex relaxation's certificate bounds every set of k, its rounded and
+    // exchanged set included.
+    let relaxed = model.candidates.relaxation(k);
+    let rounded = relaxed.exchanged_value.unwrap();
+    assert!(relaxed.upper_bound >= exchanged && relaxed.upper_bound >= rounded);
+    assert!(rounded >= relaxed.rounded_value.unwrap());
     assert!(
         greedy > random_log_det,
         "greedy {greedy} <= random {random_log_det}"
@@ -120,6 +126,21 @@ fn designed_postures_beat_random_ones_and_the_prediction_holds() {
         (svd - predicted).abs() <= 1e-6 * predicted,
         "{svd} vs {predicted}"
     );
+    // κ and O1–O4 of the report are those of `analyze` on the designed set (the column
+    // scaling makes them independent of the rows' common σ).
+    let row = numbers(&model, Criterion::I, &design.chosen, &validation_rows);
+    let id = &analysis.identifiability;
+    let o = (row.observability, id.observability);
+    for (a, b) in [
+        (row.condition, id.condition_number),
+        (o.0.o1, o.1.o1),
+        (o.0.o2, o.1.o2),
+        (o.0.o3, o.1.o3),
+        (o.0.o4, o.1.o4),
+    ] {
+        assert!((a - b).abs() <= 1e-9 * b.abs(), "{a} vs {b}");
+    }
+    assert_eq!(row.rms, Some(predicted));
 
     let (mut designed_sq, mut designed_rms, mut random_rms, mut random_same_rms) =
         (Vec::new(), Vec::new(), Vec::new(), Vec::new());
@@ -175,6 +196,247 @@ fn designed_postures_beat_random_ones_and_the_prediction_holds() {
     );
 }
 
+/// What calibrating on designed and on random postures gives (medians over seeds).
+#[derive(Debug)]
+struct Measured {
+    k: usize,
+    /// Median validation RMS after calibrating on the K designed postures.
+    designed: f64,
+    /// On K random postures.
+    random_k: f64,
+    /// On 2K random postures.
+    random_2k: f64,
+    /// RMS over the seeds of the designed set's validation RMS.
+    measured: f64,
+    /// The Cramér–Rao prediction for the designed set.
+    predicted: f64,
+}
+
+/// On `robot` (full model, frame known): plan K = ⌈p/3⌉ + `extra` of 1000 random
+/// candidates by `criterion` (as the command does, relaxation included for D); for each
+/// seed, inject errors N(0, 3 mm or mrad) in the model's parameters, measure the
+/// designed set, K and 2K random postures with noise σ = 10 µm, calibrate each with lm
+/// and validate on 200 noise-free random postures.
+fn measured_check(
+    robot: &Robot,
+    criterion: Criterion,
+    extra: usize,
+    seeds: std::ops::RangeInclusive<u64>,
+) -> Measured {
+    let spec = ModelSpec::default();
+    let mut rng = ChaCha8Rng::seed_from_u64(1);
+    let candidates = random_postures(robot, 1000, &mut rng);
+    let validation_postures = random_postures(robot, 200, &mut rng);
+    let model = design_model(
+        robot.clone(),
+        MeasurementKind::Position,
+        &candidates,
+        &spec,
+        SIGMA,
+        SIGMA,
+    )
+    .unwrap();
+    let validation_rows = position_jacobian(&model.problem, &validation_postures).unwrap();
+    let model = with_validation_weight(model, &validation_rows).unwrap();
+    let k = model.candidates.params().div_ceil(3) + extra;
+    let (set, _, _) = plan(&model.candidates, criterion, k);
+    let predicted = predicted_rms_position(&model.candidates.information(&set), &validation_rows).unwrap();
+    let chosen: Vec<Vec<f64>> = set.iter().map(|&i| candidates[i].clone()).collect();
+    let (mut designed, mut random_k, mut random_2k) = (Vec::new(), Vec::new(), Vec::new());
+    for seed in seeds {
+        let mut rng = ChaCha8Rng::seed_from_u64(100 + seed);
+        // The parameters held fixed as unseen would leave a model error of their own
+        // (second order, ~0.1 mm) that no choice of postures removes: errors go into
+        // the model's parameters only.
+        let normal = Normal::new(0.0, 0.003).unwrap();
+        let x = Vector::from_fn(model.candidates.params(), |_, _| normal.sample(&mut rng));
+        let truth = model.problem.corrected_robot(&x);
+        let validation = measured(&truth, &validation_postures, 0.0, &mut rng);
+        let rms = |postures: &[Vec<f64>], rng: &mut ChaCha8Rng| {
+            calibrated_rms(robot, &spec, &measured(&truth, postures, SIGMA, rng), &validation)
+        };
+        designed.push(rms(&chosen, &mut rng));
+        let random_set = random_postures(robot, 2 * k, &mut rng);
+        random_2k.push(rms(&random_set, &mut rng));
+        random_k.push(rms(&random_set[..k], &mut rng));
+    }
+    let measured = (designed.iter().map(|d| d * d).sum::<f64>() / designed.len() as f64).sqrt();
+    Measured {
+        k,
+        designed: median(designed),
+        random_k: median(random_k),
+        random_2k: median(random_2k),
+        measured,
+        predicted,
+    }
+}
+
+/// mrr1, D plan (the command's default), K = ⌈p/3⌉ (the fewest postures that identify
+/// the model), a few seeds: the designed K beat random K by far and come within 15 %
+/// of random 2K (issue 13 hoped for "no worse": over 50 seeds they are 8 % worse,
+/// over 30 seeds 9 % better — a tie within the seeds' scatter, docs/design.md), and
+/// the prediction holds within 20 %.
+#[test]
+fn on_mrr1_designed_postures_do_about_as_well_as_twice_as_many_random_ones() {
+    let m = measured_check(&builtin::mrr1(), Criterion::D, 0, 1..=9);
+    assert!(m.designed <= 0.5 * m.random_k, "{m:?}");
+    assert!(m.designed <= 1.15 * m.random_2k, "{m:?}");
+    assert!((m.measured / m.predicted - 1.0).abs() <= 0.2, "{m:?}");
+}
+
+/// The full measured check of issue 13: 50 seeds, arm6 and mrr1, D plans of
+/// K = ⌈p/3⌉ and ⌈p/3⌉ + 3 postures; the numbers are recorded in docs/design.md.
+/// `cargo test --release --test design -- --ignored --nocapture`.
+#[test]
+#[ignore]
+fn measured_check_50_seeds() {
+    for (name, robot) in [("arm6", builtin::arm6()), ("mrr1", builtin::mrr1())] {
+        for extra in [0, 3] {
+            let m = measured_check(&robot, Criterion::D, extra, 1..=50);
+            println!("{name} K = {}: {m:?}", m.k);
+            assert!((m.measured / m.predicted - 1.0).abs() <= 0.2, "{name}: {m:?}");
+            assert!(m.designed <= 0.8 * m.random_k, "{name}: {m:?}");
+            // Measured: designed K against random 2K, 1.08 (mrr1, K = 4) to 1.36 (arm6, K = 8).
+            let ratio = if name == "mrr1" && extra == 0 { 1.15 } else { 1.5 };
+            assert!(m.designed <= ratio * m.random_2k, "{name}: {m:?}");
+        }
+    }
+}
+
+/// The observed quantities of `data` as one vector (positions, sphere centres, distances).
+fn observed(data: &Dataset) -> Vec<f64> {
+    data.measurements
+        .iter()
+        .flat_map(|m| match &m.observation {
+            Observation::Position(p) => p.iter().copied().collect::<Vec<_>>(),
+            Observation::ThreePoint(points) => points.iter().flat_map(|p| p.iter().copied()).collect(),
+            Observation::Distance { distance, .. } => vec![*distance],
+            Observation::Pose { .. } => unreachable!("not used here"),
+        })
+        .collect()
+}
+
+/// For the position, three-point and distance kinds (distance candidates are pairs),
+/// a candidate's information block is the derivative of what it observes, divided by
+/// σ: central differences of the nominal observations of the corrected robot.
+#[test]
+fn candidate_blocks_are_the_derivatives_of_the_observations() {
+    let robot = builtin::mrr1();
+    let spec = ModelSpec::default();
+    for kind in [
+        MeasurementKind::Position,
+        MeasurementKind::ThreePoint,
+        MeasurementKind::Distance,
+    ] {
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let postures = random_candidates(&robot, kind, 4, &mut rng);
+        let per = if kind == MeasurementKind::Distance { 2 } else { 1 };
+        assert!(postures
+            .iter()
+            .all(|q| q.len() == per * robot.num_joint_variables()));
+        let model = design_model(robot.clone(), kind, &postures, &spec, SIGMA, SIGMA).unwrap();
+        let n = model.candidates.params();
+        let rows = model.problem.rows_per_measurement();
+        let expected_rows = match kind {
+            MeasurementKind::Position => 3,
+            MeasurementKind::ThreePoint => 9,
+            _ => 1,
+        };
+        assert_eq!(rows, expected_rows);
+        let h = 1e-6;
+        for c in 0..n {
+            let mut step = Vector::zeros(n);
+            step[c] = h;
+            let at = |x: &Vector| {
+                observed(&nominal_dataset(
+                    &model.problem.corrected_robot(x),
+                    kind,
+                    &postures,
+                    "fd",
+                ))
+            };
+            let (plus, minus) = (at(&step), at(&(-&step)));
+            for i in 0..postures.len() {
+                for r in 0..rows {
+                    let fd = (plus[i * rows + r] - minus[i * rows + r]) / (2.0 * h) / SIGMA;
+                    let analytic = model.candidates.block(i)[(r, c)];
+                    assert!(
+                        (fd - analytic).abs() <= 1e-5 * analytic.abs().max(1.0 / SIGMA),
+                        "{kind:?} candidate {i} row {r} column {c}: {analytic} vs {fd}"
+                    );
+                }
+            }
+        }
+    }
+}
+
+/// `--tool-box` keeps only the candidates whose tool the tracker sees: every planned
+/// posture's nominal tip lies in the box; the distance kind plans pairs; a box that no
+/// candidate reaches is one error line.
+#[test]
+fn the_tool_box_filters_the_candidates_and_distance_plans_pairs() {
+    let dir = tempfile::tempdir().unwrap();
+    let plan = dir.path().join("plan.csv");
+    let run = |kind: &str, bounds: &str| {
+        mrrcal(&[
+            "design",
+            "--robot",
+            "mrr1",
+            "--kind",
+            kind,
+            "--candidates",
+            "400",
+            "--poses",
+            "9",
+            "--tool-box",
+            bounds,
+            "--out",
+            plan.to_str().unwrap(),
+        ])
+    };
+    // mrr1's base is at z = 0.8 m; the box keeps the tool in front of the robot (x > 0).
+    let printed = ok(run("distance", "0,2,-2,2,0,2"));
+    assert!(printed.contains("--tool-box kept"), "{printed}");
+    let text = std::fs::read_to_string(&plan).unwrap();
+    assert_eq!(text.lines().next(), Some("a_q1,a_q2,a_q3,b_q1,b_q2,b_q3"));
+    let robot = builtin::mrr1();
+    let chain = Chain::new(&robot);
+    let kinds = robot.variable_kinds();
+    let rows: Vec<Vec<f64>> = text
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
+        .collect();
+    assert_eq!(rows.len(), 9);
+    for row in &rows {
+        for half in row.chunks(3) {
+            let q: Vec<f64> = half
+                .iter()
+                .zip(&kinds)
+                .map(|(v, k)| match k {
+                    mrrcal_problems::joint::VariableKind::Angle => v.to_radians(),
+                    mrrcal_problems::joint::VariableKind::Length => *v,
+                })
+                .collect();
+            let tip = chain.tip(&q).position;
+            assert!(tip.x >= 0.0 && tip.z >= 0.0, "tip {tip:?} outside the box");
+        }
+    }
+    // The box matters: unfiltered, a good share of the candidates puts the tool at x < 0.
+    let mut rng = ChaCha8Rng::seed_from_u64(1);
+    let behind = random_candidates(&robot, MeasurementKind::Position, 400, &mut rng)
+        .iter()
+        .filter(|q| candidate_tips(&robot, q)[0].x < 0.0)
+        .count();
+    assert!(behind > 50, "{behind} of 400 behind");
+    let printed = ok(run("three-point", "0,2,-2,2,0,2"));
+    assert!(printed.contains("--tool-box kept"), "{printed}");
+    let o = run("position", "10,11,-2,2,0,2");
+    assert_bad_input(&o, &["--tool-box: none of the 400 candidates"]);
+    let o = run("position", "0,1,2,-2,0,2");
+    assert_bad_input(&o, &["--tool-box: the y range"]);
+}
+
 #[test]
 fn nearest_neighbour_order_is_hand_checked() {
     let postures = vec![vec![3.0], vec![1.0], vec![2.5], vec![0.2], vec![-1.0]];
@@ -218,6 +480,69 @@ fn the_command_writes_a_plan_and_a_report() {
     assert!(
         md.contains("| 9 |") && md.contains("| 11 |") && !md.contains("| 12 |"),
         "{md}"
+    );
+    let table: Vec<Vec<String>> = md
+        .lines()
+        .filter(|l| l.starts_with("| ") && l.as_bytes()[2].is_ascii_digit())
+        .map(|l| {
+            l.trim_matches('|')
+                .split('|')
+                .map(|f| f.trim().to_string())
+                .collect()
+        })
+        .collect();
+    assert_eq!(table.len(), 3);
+    let svg = std::fs::read_to_string(dir.path().join("design.svg")).unwrap();
+    assert!(
+        svg.starts_with("<svg") && svg.matches("<polyline").count() >= 2,
+        "{svg}"
+    );
+    assert!(md.contains("](design.svg)"));
+    // --target: the first K whose predicted RMS (column 8) reaches it, designed and random.
+    let rms = |row: &Vec<String>, c: usize| row[c].parse::<f64>().unwrap_or(f64::INFINITY);
+    let target = 0.5 * (rms(&table[0], 7) + rms(&table[2], 7));
+    let printed = ok(mrrcal(&[
+        "design",
+        "--robot",
+        "arm6",
+        "--candidates",
+        "300",
+        "--poses",
+        "11",
+        "--target",
+        &format!("{target}"),
+        "--out",
+        plan.to_str().unwrap(),
+    ]));
+    let first = table.iter().find(|r| rms(r, 7) <= target).unwrap()[0].clone();
+    assert_ne!(first, "9");
+    assert!(
+        printed.contains(&format!(
+            "designed K = {first}, random (median) not reached with K ≤ 11"
+        )),
+        "{printed}"
+    );
+    assert!(
+        table.iter().all(|r| rms(r, 10) > target),
+        "the random sets reach {target}"
+    );
+
+    // --evaluate: the plan's numbers are the report's row for K = 11 (same seed, so the
+    // same candidates and validation postures).
+    let printed = ok(mrrcal(&[
+        "design",
+        "--robot",
+        "arm6",
+        "--candidates",
+        "300",
+        "--evaluate",
+        plan.to_str().unwrap(),
+    ]));
+    let row = printed.lines().find(|l| l.starts_with("| 11 |")).unwrap();
+    let fields: Vec<&str> = row.trim_matches('|').split('|').map(str::trim).collect();
+    assert_eq!(
+        fields[..8],
+        table[2][..8].iter().map(String::as_str).collect::<Vec<_>>()[..]
     );
 
     // The plan, read back as candidates, designs itself: every row is chosen.
