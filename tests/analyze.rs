@@ -11,7 +11,7 @@
 
 mod common;
 
-use common::mrrcal;
+use common::{assert_bad_input, json, mrrcal, ok};
 use mrrcal::analysis::identifiability_of;
 use mrrcal_problems::builtin;
 use mrrcal_problems::calibration::{CalibrationProblem, Weights};
@@ -174,43 +174,27 @@ fn mrr1_pose_and_position_data_through_the_command_line() {
     let mut ranks = Vec::new();
     for kind in ["pose", "position"] {
         let out = dir.path().join(kind);
-        let o = mrrcal(&[
-            "simulate",
-            "--robot",
-            "mrr1",
-            "--kind",
-            kind,
-            "--poses",
-            "50",
-            "--seed",
-            "3",
-            "--out",
-            out.to_str().unwrap(),
-        ]);
-        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-        let data = out.join("data.csv");
-        let json = out.join("analysis.json");
-        let o = mrrcal(&[
+        let sim = common::simulate("mrr1", &out, &["--kind", kind, "--poses", "50", "--seed", "3"]);
+        let data = &sim.data;
+        let json_path = out.join("analysis.json");
+        let text = ok(mrrcal(&[
             "analyze",
             "--frame",
             "known",
             "--robot",
             "mrr1",
             "--data",
-            data.to_str().unwrap(),
+            data,
             "--validation",
-            out.join("validation.csv").to_str().unwrap(),
+            &sim.validation,
             "--json",
-            json.to_str().unwrap(),
-        ]);
-        let text = String::from_utf8_lossy(&o.stdout).into_owned();
-        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+            json_path.to_str().unwrap(),
+        ]));
         assert!(
             text.contains("unidentifiable directions") && text.contains("predicted RMS position error"),
             "{text}"
         );
-        let report: serde_json::Value =
-            serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+        let report = json(&json_path);
         let id = &report["identifiability"];
         let rank = id["rank"].as_u64().unwrap() as usize;
         let directions = id["unidentifiable"].as_array().unwrap();
@@ -219,7 +203,7 @@ fn mrr1_pose_and_position_data_through_the_command_line() {
         // Independently: the Jacobian of the same data, here.
         let robot = builtin::mrr1();
         let dataset =
-            measurements_csv::parse(&std::fs::read_to_string(&data).unwrap(), "data.csv", &robot).unwrap();
+            measurements_csv::parse(&std::fs::read_to_string(data).unwrap(), "data.csv", &robot).unwrap();
         let layout = ParameterLayout::new(3, false, &[]).unwrap();
         let problem = CalibrationProblem::new(robot, layout, dataset, Weights::default()).unwrap();
         let j = problem.jacobian(&Vector::zeros(18)).unwrap();
@@ -271,24 +255,9 @@ fn bad_input_exits_2_with_an_error_line() {
         vec!["analyze", "--robot", "mrr1", "--data", "x.csv", "--bogus"],
         vec!["analyze", "--robot", "no-such-robot", "--data", "x.csv"],
     ] {
-        let o = mrrcal(&args);
-        let err = String::from_utf8_lossy(&o.stderr).into_owned();
-        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
-        assert!(err.starts_with("error:"), "{args:?}: {err}");
-        assert!(!err.contains("panicked"), "{err}");
+        assert_bad_input(&mrrcal(&args), &[]);
     }
-    let out = dir.path().join("sim");
-    let o = mrrcal(&[
-        "simulate",
-        "--robot",
-        "mrr1",
-        "--poses",
-        "5",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
-    assert!(o.status.success());
-    let data = out.join("data.csv");
+    let data = common::simulate("mrr1", &dir.path().join("sim"), &["--poses", "5"]).data;
     for bad in [["--noise-pos", "-1"], ["--noise-rot", "nan"], ["--w1", "-2"]] {
         let assignment = format!("{}={}", bad[0], bad[1]);
         let o = mrrcal(&[
@@ -298,15 +267,10 @@ fn bad_input_exits_2_with_an_error_line() {
             "--robot",
             "mrr1",
             "--data",
-            data.to_str().unwrap(),
+            &data,
             &assignment,
         ]);
-        let err = String::from_utf8_lossy(&o.stderr).into_owned();
-        assert_eq!(o.status.code(), Some(2), "{bad:?}: {err}");
-        assert!(
-            err.starts_with("error:") && err.contains(bad[0]),
-            "{bad:?}: {err}"
-        );
+        assert_bad_input(&o, &[bad[0]]);
     }
     // Missing directories are made (docs/outputs.md); a file in the way is an error.
     std::fs::write(dir.path().join("a-file"), "").unwrap();
@@ -318,11 +282,11 @@ fn bad_input_exits_2_with_an_error_line() {
         "--robot",
         "mrr1",
         "--data",
-        data.to_str().unwrap(),
+        &data,
         "--json",
         json.to_str().unwrap(),
     ]);
-    assert_eq!(o.status.code(), Some(2));
+    assert_bad_input(&o, &[]);
     assert!(!json.exists());
 }
 

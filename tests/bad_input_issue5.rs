@@ -5,26 +5,8 @@
 
 mod common;
 
-use common::{files_in, mrrcal, ok};
+use common::{assert_one_line_error, files_in, mrrcal};
 use std::path::Path;
-use std::process::Output;
-
-/// Exit 2, an `error:` first line holding every needle, no panic or backtrace.
-fn assert_bad_input(o: &Output, needles: &[&str]) {
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert_eq!(o.status.code(), Some(2), "exit status; stderr: {err}");
-    assert!(
-        err.starts_with("error:") && err.lines().count() == 1,
-        "stderr: {err}"
-    );
-    assert!(
-        !err.contains("panicked") && !err.contains("RUST_BACKTRACE"),
-        "stderr: {err}"
-    );
-    for n in needles {
-        assert!(err.contains(n), "stderr lacks '{n}': {err}");
-    }
-}
 
 fn data(name: &str) -> String {
     format!("{}/tests/data/{name}", env!("CARGO_MANIFEST_DIR"))
@@ -45,7 +27,7 @@ fn fails_cleanly(args: &[&str], needles: &[&str], setup: &[(&str, &str)]) {
     let args: Vec<&str> = args.iter().map(String::as_str).collect();
     let needles: Vec<String> = needles.iter().map(|n| resolve(n)).collect();
     let needles: Vec<&str> = needles.iter().map(String::as_str).collect();
-    assert_bad_input(&mrrcal(&args), &needles);
+    assert_one_line_error(&mrrcal(&args), &needles, 0);
     assert_eq!(
         files_in(dir.path()),
         before,
@@ -178,28 +160,16 @@ fn export_urdf_refuses_unknown_robots_and_unwritable_paths() {
 fn three_point_option_values_are_checked() {
     let dir = tempfile::tempdir().unwrap();
     let d = |name: &str| dir.path().join(name).to_str().unwrap().to_string();
-    ok(mrrcal(&[
-        "simulate",
-        "--robot",
+    common::simulate(
         "mrr1",
-        "--kind",
-        "three-point",
-        "--poses",
-        "5",
-        "--out",
-        &d("tp"),
-    ]));
-    ok(mrrcal(&[
-        "simulate",
-        "--robot",
+        &dir.path().join("tp"),
+        &["--kind", "three-point", "--poses", "5"],
+    );
+    common::simulate(
         "mrr1",
-        "--kind",
-        "position",
-        "--poses",
-        "5",
-        "--out",
-        &d("pos"),
-    ]));
+        &dir.path().join("pos"),
+        &["--kind", "position", "--poses", "5"],
+    );
     let calibrate = |data: &str, method: &str, needles: &[&str]| {
         let out = d("cal.toml");
         let o = mrrcal(&[
@@ -213,7 +183,7 @@ fn three_point_option_values_are_checked() {
             "--out",
             &out,
         ]);
-        assert_bad_input(&o, needles);
+        assert_one_line_error(&o, needles, 0);
         assert!(!Path::new(&out).exists());
     };
     calibrate(
@@ -249,22 +219,14 @@ fn three_point_option_values_are_checked() {
         "--out",
         &d("cal.toml"),
     ]);
-    assert_bad_input(&o, &["need a [target]"]);
+    assert_one_line_error(&o, &["need a [target]"], 0);
 }
 
 #[test]
 fn from_robots_must_have_the_same_modules() {
     let dir = tempfile::tempdir().unwrap();
     let d = |name: &str| dir.path().join(name).to_str().unwrap().to_string();
-    ok(mrrcal(&[
-        "simulate",
-        "--robot",
-        "mrr1-reconfigured",
-        "--poses",
-        "5",
-        "--out",
-        &d("sim"),
-    ]));
+    common::simulate("mrr1-reconfigured", &dir.path().join("sim"), &["--poses", "5"]);
     let from = |robot: &str, needles: &[&str]| {
         let out = d("cal.toml");
         let o = mrrcal(&[
@@ -278,7 +240,7 @@ fn from_robots_must_have_the_same_modules() {
             "--out",
             &out,
         ]);
-        assert_bad_input(&o, needles);
+        assert_one_line_error(&o, needles, 0);
         assert!(!Path::new(&out).exists());
     };
     from(

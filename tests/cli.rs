@@ -4,7 +4,7 @@
 
 mod common;
 
-use common::{assert_bad_input, files_in, mrrcal, stderr, stdout};
+use common::{assert_bad_input, files_in, json, mrrcal, ok};
 use std::path::Path;
 use std::process::Output;
 
@@ -14,9 +14,8 @@ fn json_number(v: &serde_json::Value) -> f64 {
 
 #[test]
 fn fk_of_mrr1_gives_the_nominal_row_of_table_6_8() {
-    let o = mrrcal(&["fk", "--robot", "mrr1", "--q", "30,60,0.2"]);
-    assert!(o.status.success(), "{}", stderr(&o));
-    let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    let v: serde_json::Value =
+        serde_json::from_str(&ok(mrrcal(&["fk", "--robot", "mrr1", "--q", "30,60,0.2"]))).unwrap();
     let p: Vec<f64> = v["position"]
         .as_array()
         .unwrap()
@@ -38,14 +37,11 @@ fn fk_of_mrr1_gives_the_nominal_row_of_table_6_8() {
     );
 }
 
-fn simulate(dir: &Path, extra: &[&str]) {
-    let out = dir.to_str().unwrap();
-    let mut args = vec![
-        "simulate", "--robot", "mrr1", "--poses", "50", "--seed", "4", "--out", out,
-    ];
-    args.extend_from_slice(extra);
-    let o = mrrcal(&args);
-    assert!(o.status.success(), "{}", stderr(&o));
+/// 50 MRR-1 poses of seed 4 into `dir` (with `extra` options), which then holds just
+/// the three simulated files.
+fn mrr1_poses(dir: &Path, extra: &[&str]) {
+    let options = [&["--poses", "50", "--seed", "4"], extra].concat();
+    common::simulate("mrr1", dir, &options);
     assert_eq!(files_in(dir), ["data.csv", "truth.toml", "validation.csv"]);
 }
 
@@ -66,15 +62,14 @@ fn calibrate_json(dir: &Path, solver: &str) -> serde_json::Value {
         "--json",
         &d("run.json"),
     ]);
-    assert!(o.status.success(), "{}", stderr(&o));
-    assert!(stdout(&o).contains("validation"));
-    serde_json::from_str(&std::fs::read_to_string(dir.join("run.json")).unwrap()).unwrap()
+    assert!(ok(o).contains("validation"));
+    json(dir.join("run.json"))
 }
 
 #[test]
 fn lm_recovers_table_6_3_errors_on_validation_poses_without_noise() {
     let dir = tempfile::tempdir().unwrap();
-    simulate(dir.path(), &["--errors", "table6.3"]);
+    mrr1_poses(dir.path(), &["--errors", "table6.3"]);
     let run = calibrate_json(dir.path(), "lm");
     let before = json_number(&run["validation"]["before"]["rms_position"]);
     let after_p = json_number(&run["validation"]["after"]["rms_position"]);
@@ -91,8 +86,13 @@ fn lm_recovers_table_6_3_errors_on_validation_poses_without_noise() {
     assert!(!record["history"].as_array().unwrap().is_empty());
     // The calibrated robot reads back and predicts the validation poses.
     let cal = dir.path().join("calibrated.toml");
-    let o = mrrcal(&["fk", "--robot", cal.to_str().unwrap(), "--q", "30,60,0.2"]);
-    assert!(o.status.success(), "{}", stderr(&o));
+    ok(mrrcal(&[
+        "fk",
+        "--robot",
+        cal.to_str().unwrap(),
+        "--q",
+        "30,60,0.2",
+    ]));
     let text = std::fs::read_to_string(&cal).unwrap();
     assert!(text.contains("[calibration]") && text.contains("solver = \"lm\"") && text.contains("m2.dy"));
 }
@@ -100,7 +100,7 @@ fn lm_recovers_table_6_3_errors_on_validation_poses_without_noise() {
 #[test]
 fn with_noise_the_validation_error_sits_at_the_noise_level() {
     let dir = tempfile::tempdir().unwrap();
-    simulate(dir.path(), &["--noise-pos", "1e-5", "--noise-rot", "1e-5"]);
+    mrr1_poses(dir.path(), &["--noise-pos", "1e-5", "--noise-rot", "1e-5"]);
     let run = calibrate_json(dir.path(), "lm");
     let after_p = json_number(&run["validation"]["after"]["rms_position"]);
     let after_r = json_number(&run["validation"]["after"]["rms_orientation"]);
@@ -121,8 +121,8 @@ fn with_noise_the_validation_error_sits_at_the_noise_level() {
 fn simulate_is_reproducible_from_its_seed() {
     let a = tempfile::tempdir().unwrap();
     let b = tempfile::tempdir().unwrap();
-    simulate(a.path(), &["--noise-pos", "1e-5"]);
-    simulate(b.path(), &["--noise-pos", "1e-5"]);
+    mrr1_poses(a.path(), &["--noise-pos", "1e-5"]);
+    mrr1_poses(b.path(), &["--noise-pos", "1e-5"]);
     for f in ["data.csv", "validation.csv", "truth.toml"] {
         assert_eq!(
             std::fs::read(a.path().join(f)).unwrap(),
@@ -273,7 +273,7 @@ fn fk_with_robot_file(contents: &str) -> Output {
 
 #[test]
 fn robot_files_bad_and_good() {
-    assert!(fk_with_robot_file(ROBOT_WITH_TARGET).status.success());
+    ok(fk_with_robot_file(ROBOT_WITH_TARGET));
     assert_bad_input(
         &fk_with_robot_file(&ROBOT_WITH_TARGET.replace("[base]", "[base\n")),
         &["robot.toml", "line"],
@@ -342,7 +342,7 @@ fn missing_files_unknown_robot_and_bad_options() {
         &mrrcal(&["fk", "--robot", "mrr1", "--q", "1,x,2"]),
         &["--q", "'x'"],
     );
-    simulate(dir.path(), &[]);
+    mrr1_poses(dir.path(), &[]);
     let data = dir.path().join("data.csv");
     let data = data.to_str().unwrap();
     assert_bad_input(
@@ -419,7 +419,7 @@ fn missing_files_unknown_robot_and_bad_options() {
 #[test]
 fn an_output_into_a_missing_directory_fails_cleanly() {
     let dir = tempfile::tempdir().unwrap();
-    simulate(dir.path(), &[]);
+    mrr1_poses(dir.path(), &[]);
     let data = dir.path().join("data.csv");
     let o = mrrcal(&[
         "calibrate",

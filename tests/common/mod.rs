@@ -6,10 +6,19 @@ use std::process::{Command, Output};
 
 /// Run `mrrcal` with `args`.
 pub fn mrrcal(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_mrrcal"))
-        .args(args)
-        .output()
-        .expect("the binary runs")
+    mrrcal_env(args, &[])
+}
+
+/// Run `mrrcal` with `args` and the environment variables `env` set. The fault hook
+/// `MRRCAL_FAULT` (docs/outputs.md) of the tests' own environment is removed, so that
+/// only `env` can inject a fault.
+pub fn mrrcal_env(args: &[&str], env: &[(&str, &str)]) -> Output {
+    let mut command = Command::new(env!("CARGO_BIN_EXE_mrrcal"));
+    command.args(args).env_remove("MRRCAL_FAULT");
+    for (k, v) in env {
+        command.env(k, v);
+    }
+    command.output().expect("the binary runs")
 }
 
 /// Its stdout as text.
@@ -35,6 +44,21 @@ pub fn assert_bad_input(o: &Output, needles: &[&str]) {
     for n in needles {
         assert!(err.contains(n), "stderr lacks '{n}': {err}");
     }
+}
+
+/// [`assert_bad_input`] with the whole message on one `error:` line, which holds every
+/// `needle`, followed by at most `hints` lines starting `hint:`.
+pub fn assert_one_line_error(o: &Output, needles: &[&str], hints: usize) {
+    assert_bad_input(o, &[]);
+    let err = stderr(o);
+    let lines: Vec<&str> = err.lines().collect();
+    for n in needles {
+        assert!(lines[0].contains(n), "the error line lacks '{n}': {err}");
+    }
+    assert!(
+        lines.len() <= 1 + hints && lines[1..].iter().all(|l| l.starts_with("hint:")),
+        "more than an error line and {hints} hint lines: {err}"
+    );
 }
 
 /// The files in `dir`, sorted: to check that a failure wrote nothing.
@@ -77,10 +101,15 @@ pub fn with_gross_errors(from: &str, to: &str, lines_to_shift: &[usize], x_colum
 /// … --out OUT`, with `extra` options such as `--kind pose --poses 50 --seed 3`),
 /// asserting success; the paths of its data, validation and truth files.
 pub fn simulate(robot: &str, out: &Path, extra: &[&str]) -> Simulated {
+    simulate_env(robot, out, extra, &[])
+}
+
+/// [`simulate`] with the environment variables `env` set (see [`mrrcal_env`]).
+pub fn simulate_env(robot: &str, out: &Path, extra: &[&str], env: &[(&str, &str)]) -> Simulated {
     let out_text = out.to_str().expect("a UTF-8 path");
     let mut args = vec!["simulate", "--robot", robot, "--out", out_text];
     args.extend_from_slice(extra);
-    ok(mrrcal(&args));
+    ok(mrrcal_env(&args, env));
     Simulated {
         data: out.join("data.csv").to_str().unwrap().to_string(),
         validation: out.join("validation.csv").to_str().unwrap().to_string(),
