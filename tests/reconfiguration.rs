@@ -90,21 +90,20 @@ fn path_matrices_of_eq_7_3_and_7_4_give_the_thesis_chain_orders() {
 fn ga_on_the_reconfigured_mrr1_reaches_the_fitness_of_fig_7_5() {
     let dir = tempfile::tempdir().unwrap();
     let d = |name: &str| dir.path().join(name).to_str().unwrap().to_string();
-    ok(mrrcal(&[
-        "simulate",
-        "--robot",
+    common::simulate(
         "mrr1-reconfigured",
-        "--errors",
-        "table6.3",
-        "--poses",
-        "1",
-        "--validation-poses",
-        "30",
-        "--seed",
-        "1",
-        "--out",
-        &d("one"),
-    ]));
+        &dir.path().join("one"),
+        &[
+            "--errors",
+            "table6.3",
+            "--poses",
+            "1",
+            "--validation-poses",
+            "30",
+            "--seed",
+            "1",
+        ],
+    );
     ok(mrrcal(&[
         "calibrate",
         "--frame",
@@ -150,23 +149,22 @@ fn ga_on_the_reconfigured_mrr1_reaches_the_fitness_of_fig_7_5() {
 fn reconfigured_mrr1_calibrates_with_lm_and_ga() {
     let dir = tempfile::tempdir().unwrap();
     let d = |name: &str| dir.path().join(name).to_str().unwrap().to_string();
-    ok(mrrcal(&[
-        "simulate",
-        "--robot",
+    common::simulate(
         "mrr1-reconfigured",
-        "--errors",
-        "table6.3",
-        "--poses",
-        "20",
-        "--noise-pos",
-        "1e-5",
-        "--noise-rot",
-        "1e-5",
-        "--seed",
-        "1",
-        "--out",
-        &d("sim"),
-    ]));
+        &dir.path().join("sim"),
+        &[
+            "--errors",
+            "table6.3",
+            "--poses",
+            "20",
+            "--noise-pos",
+            "1e-5",
+            "--noise-rot",
+            "1e-5",
+            "--seed",
+            "1",
+        ],
+    );
     let calibrate = |solver: &str, extra: &[&str]| {
         let (data, validation, out, record) = (
             d("sim/data.csv"),
@@ -231,23 +229,22 @@ fn module_corrections_survive_reassembly() {
     let dir = tempfile::tempdir().unwrap();
     let d = |name: &str| dir.path().join(name).to_str().unwrap().to_string();
     let simulate = |robot: &str, seed: &str, out: &str| {
-        ok(mrrcal(&[
-            "simulate",
-            "--robot",
+        common::simulate(
             robot,
-            "--errors",
-            "table6.3",
-            "--poses",
-            "30",
-            "--noise-pos",
-            "1e-5",
-            "--noise-rot",
-            "1e-5",
-            "--seed",
-            seed,
-            "--out",
-            &d(out),
-        ]));
+            &dir.path().join(out),
+            &[
+                "--errors",
+                "table6.3",
+                "--poses",
+                "30",
+                "--noise-pos",
+                "1e-5",
+                "--noise-rot",
+                "1e-5",
+                "--seed",
+                seed,
+            ],
+        );
     };
     simulate("mrr1", "2", "original");
     simulate("mrr1-reconfigured", "3", "reconfigured");

@@ -3,28 +3,37 @@
 //! SIGTERM at each rename), concurrent writers, refused outputs, and symlinks and
 //! permissions of destinations kept.
 
+mod common;
+
+use common::{assert_one_line_error, mrrcal_env, ok, stderr};
 use std::collections::BTreeMap;
 use std::fs;
 use std::os::unix::fs::PermissionsExt;
 use std::path::Path;
 use std::process::{Command, Output, Stdio};
 
-/// Run `mrrcal` with `args` and extra environment; the date is fixed so that the
-/// same command writes the same bytes.
-fn run(args: &[&str], env: &[(&str, &str)]) -> Output {
-    let mut command = Command::new(env!("CARGO_BIN_EXE_mrrcal"));
-    command
-        .args(args)
-        .env("SOURCE_DATE_EPOCH", "0")
-        .env_remove("MRRCAL_FAULT");
-    for (k, v) in env {
-        command.env(k, v);
-    }
-    command.output().expect("the binary runs")
+/// The date of every run here, so that the same command writes the same bytes.
+const FIXED_DATE: (&str, &str) = ("SOURCE_DATE_EPOCH", "0");
+
+/// The options of the MRR-1 simulations here: 4 poses of `seed`.
+fn four_poses(seed: &str) -> [&str; 4] {
+    ["--poses", "4", "--seed", seed]
 }
 
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
+/// [`four_poses`] into `out` with the fixed date and `env`, which may fail: its output.
+fn try_simulate(out: &Path, seed: &str, env: &[(&str, &str)]) -> Output {
+    let out = out.to_str().unwrap();
+    let args = [
+        &["simulate", "--robot", "mrr1", "--out", out][..],
+        &four_poses(seed),
+    ]
+    .concat();
+    mrrcal_env(&args, &[&[FIXED_DATE][..], env].concat())
+}
+
+/// [`four_poses`] into `out` with the fixed date, asserting success.
+fn simulate(out: &Path, seed: &str) {
+    common::simulate_env("mrr1", out, &four_poses(seed), &[FIXED_DATE]);
 }
 
 /// Every file under `dir` (names relative to it) with its contents.
@@ -51,41 +60,6 @@ fn leftovers(dir: &Path) -> Vec<String> {
         .into_keys()
         .filter(|n| n.contains(".mrrcal-"))
         .collect()
-}
-
-/// `simulate` of MRR-1 with `seed` into `out`.
-fn simulate(out: &Path, seed: u64, env: &[(&str, &str)]) -> Output {
-    let seed = seed.to_string();
-    run(
-        &[
-            "simulate",
-            "--robot",
-            "mrr1",
-            "--poses",
-            "4",
-            "--seed",
-            &seed,
-            "--out",
-            out.to_str().unwrap(),
-        ],
-        env,
-    )
-}
-
-/// Exit 2, one `error:` line holding `needle` and at most one `hint:` line.
-fn assert_one_line_error(o: &Output, needle: &str, what: &str) {
-    let err = stderr(o);
-    let lines: Vec<&str> = err.lines().collect();
-    assert_eq!(o.status.code(), Some(2), "{what}: exit status; stderr: {err}");
-    assert!(
-        lines[0].starts_with("error:") && lines[0].contains(needle),
-        "{what}: stderr lacks '{needle}': {err}"
-    );
-    assert!(
-        lines.len() == 1 || (lines.len() == 2 && lines[1].starts_with("hint:")),
-        "{what}: more than an error and a hint line: {err}"
-    );
-    assert!(!err.contains("panicked"), "{what}: {err}");
 }
 
 const WIDE_LIMITS: &str = "name = \"wide\"\n[base]\nposition = [0.0, 0.0, 0.0]\n\
@@ -131,8 +105,8 @@ fn bad_inputs_by_class_fail_with_one_line_and_write_nothing() {
         let root = format!("{}/", dir.path().display());
         let args: Vec<String> = args.iter().map(|a| a.replace("DIR/", &root)).collect();
         let args: Vec<&str> = args.iter().map(String::as_str).collect();
-        let o = run(&args, env);
-        assert_one_line_error(&o, needle, &format!("{args:?}"));
+        let o = mrrcal_env(&args, &[&[FIXED_DATE][..], env].concat());
+        assert_one_line_error(&o, &[needle], 1);
         assert_eq!(snapshot(dir.path()), before, "{args:?} wrote something");
     }
 }
@@ -140,7 +114,7 @@ fn bad_inputs_by_class_fail_with_one_line_and_write_nothing() {
 #[test]
 fn help_and_version_go_to_stdout() {
     for args in [&["--help"][..], &["--version"], &["simulate", "--help"]] {
-        let o = run(args, &[]);
+        let o = mrrcal_env(args, &[FIXED_DATE]);
         assert_eq!(o.status.code(), Some(0), "{args:?}");
         assert!(o.stderr.is_empty() && !o.stdout.is_empty(), "{args:?}");
     }
@@ -150,26 +124,13 @@ fn help_and_version_go_to_stdout() {
 fn noisy_distances_are_never_negative() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("d");
-    let o = run(
-        &[
-            "simulate",
-            "--robot",
-            "mrr1",
-            "--kind",
-            "distance",
-            "--poses",
-            "300",
-            "--noise-pos",
-            "0.5",
-        ]
-        .iter()
-        .copied()
-        .chain(["--out", out.to_str().unwrap()])
-        .collect::<Vec<_>>(),
-        &[],
+    let sim = common::simulate_env(
+        "mrr1",
+        &out,
+        &["--kind", "distance", "--poses", "300", "--noise-pos", "0.5"],
+        &[FIXED_DATE],
     );
-    assert!(o.status.success(), "{}", stderr(&o));
-    let text = fs::read_to_string(out.join("data.csv")).unwrap();
+    let text = fs::read_to_string(sim.data).unwrap();
     let header: Vec<&str> = text.lines().next().unwrap().split(',').collect();
     let column = header
         .iter()
@@ -192,15 +153,15 @@ fn noisy_distances_are_never_negative() {
 fn a_fault_at_any_rename_leaves_the_old_set() {
     let dir = tempfile::tempdir().unwrap();
     let new_reference = dir.path().join("new");
-    assert!(simulate(&new_reference, 2, &[]).status.success());
+    simulate(&new_reference, "2");
     let new = snapshot(&new_reference);
     for fault in ["rename", "abort", "term"] {
         for k in 1..=4 {
             let out = dir.path().join(format!("{fault}-{k}"));
-            assert!(simulate(&out, 1, &[]).status.success());
+            simulate(&out, "1");
             let old = snapshot(&out);
             let spec = format!("{fault}:{k}");
-            let o = simulate(&out, 2, &[("MRRCAL_FAULT", &spec)]);
+            let o = try_simulate(&out, "2", &[("MRRCAL_FAULT", &spec)]);
             let err = stderr(&o);
             if k == 4 {
                 // Three files, three renames: the fourth never comes.
@@ -209,7 +170,7 @@ fn a_fault_at_any_rename_leaves_the_old_set() {
                 continue;
             }
             match fault {
-                "rename" => assert_one_line_error(&o, "cannot write", &spec),
+                "rename" => assert_one_line_error(&o, &["cannot write"], 1),
                 "term" => {
                     assert_eq!(o.status.code(), Some(143), "{spec}: {err}");
                     assert!(
@@ -225,8 +186,10 @@ fn a_fault_at_any_rename_leaves_the_old_set() {
             }
             // The next run writing in the directory repairs what a dead process left.
             let urdf = out.join("x.urdf");
-            let o = run(&["export-urdf", "mrr1", "--out", urdf.to_str().unwrap()], &[]);
-            assert!(o.status.success(), "{}", stderr(&o));
+            ok(mrrcal_env(
+                &["export-urdf", "mrr1", "--out", urdf.to_str().unwrap()],
+                &[FIXED_DATE],
+            ));
             let mut after = snapshot(&out);
             assert!(after.remove("x.urdf").is_some());
             assert_eq!(after, old, "{spec}: the old set, whole");
@@ -240,10 +203,10 @@ fn a_fault_at_any_rename_leaves_the_old_set() {
 fn an_aborted_set_in_two_directories_is_rolled_back_from_either() {
     let dir = tempfile::tempdir().unwrap();
     let data = dir.path().join("data");
-    assert!(simulate(&data, 1, &[]).status.success());
+    simulate(&data, "1");
     let data_csv = data.join("data.csv");
     let calibrate = |out: &Path, json: &Path, env: &[(&str, &str)]| {
-        run(
+        mrrcal_env(
             &[
                 "calibrate",
                 "--robot",
@@ -257,7 +220,7 @@ fn an_aborted_set_in_two_directories_is_rolled_back_from_either() {
                 "--json",
                 json.to_str().unwrap(),
             ],
-            env,
+            &[&[FIXED_DATE][..], env].concat(),
         )
     };
     for (k, repair_in) in [(1, "a"), (2, "b"), (2, "a")] {
@@ -274,16 +237,15 @@ fn an_aborted_set_in_two_directories_is_rolled_back_from_either() {
         let o = calibrate(&robot, &json, &[("MRRCAL_FAULT", &spec)]);
         assert_eq!(o.status.code(), None, "{spec}: {}", stderr(&o));
         let repair = if repair_in == "a" { &a } else { &b };
-        let o = run(
+        ok(mrrcal_env(
             &[
                 "export-urdf",
                 "mrr1",
                 "--out",
                 repair.join("x.urdf").to_str().unwrap(),
             ],
-            &[],
-        );
-        assert!(o.status.success(), "{}", stderr(&o));
+            &[FIXED_DATE],
+        ));
         assert_eq!(
             fs::read_to_string(&robot).unwrap(),
             "old robot",
@@ -297,16 +259,15 @@ fn an_aborted_set_in_two_directories_is_rolled_back_from_either() {
         // The repair restored both directories; the dead writer's lock in the other
         // one is removed by the next run there.
         let other = if repair_in == "a" { &b } else { &a };
-        let o = run(
+        ok(mrrcal_env(
             &[
                 "export-urdf",
                 "mrr1",
                 "--out",
                 other.join("x.urdf").to_str().unwrap(),
             ],
-            &[],
-        );
-        assert!(o.status.success(), "{}", stderr(&o));
+            &[FIXED_DATE],
+        ));
         assert!(
             leftovers(&a).is_empty() && leftovers(&b).is_empty(),
             "{:?} {:?}",
@@ -320,7 +281,7 @@ fn an_aborted_set_in_two_directories_is_rolled_back_from_either() {
 fn a_destination_locked_by_a_live_process_is_refused() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("d");
-    assert!(simulate(&out, 1, &[]).status.success());
+    simulate(&out, "1");
     let old = snapshot(&out);
     let mut holder = Command::new("sleep")
         .arg("60")
@@ -329,20 +290,16 @@ fn a_destination_locked_by_a_live_process_is_refused() {
         .unwrap();
     let lock = out.join(".truth.toml.mrrcal-lock");
     fs::write(&lock, format!("{}\n", holder.id())).unwrap();
-    let o = simulate(&out, 2, &[]);
-    assert_one_line_error(
-        &o,
-        &format!("is being written by process {}", holder.id()),
-        "live lock",
-    );
+    let o = try_simulate(&out, "2", &[]);
+    let needle = format!("is being written by process {}", holder.id());
+    assert_one_line_error(&o, &[needle.as_str()], 1);
     let mut expected = old.clone();
     expected.insert(".truth.toml.mrrcal-lock".into(), fs::read(&lock).unwrap());
     assert_eq!(snapshot(&out), expected);
     holder.kill().unwrap();
     holder.wait().unwrap();
     // The holder is dead: its lock is stale and removed.
-    let o = simulate(&out, 2, &[]);
-    assert!(o.status.success(), "{}", stderr(&o));
+    simulate(&out, "2");
     assert!(leftovers(&out).is_empty(), "{:?}", leftovers(&out));
 }
 
@@ -356,7 +313,7 @@ fn concurrent_writers_leave_one_whole_set() {
         .clone()
         .map(|s| {
             let reference = dir.path().join(format!("ref{s}"));
-            assert!(simulate(&reference, s, &[]).status.success());
+            simulate(&reference, &s.to_string());
             snapshot(&reference)
         })
         .collect();
@@ -390,7 +347,7 @@ fn concurrent_writers_leave_one_whole_set() {
             if o.status.success() {
                 winners += 1;
             } else {
-                assert_one_line_error(&o, "is being written by process", "a losing writer");
+                assert_one_line_error(&o, &["is being written by process"], 1);
             }
         }
         assert!(winners >= 1);
@@ -403,11 +360,11 @@ fn concurrent_writers_leave_one_whole_set() {
 fn same_path_twice_and_input_overwrites_are_refused_before_writing() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("d");
-    assert!(simulate(&out, 1, &[]).status.success());
+    simulate(&out, "1");
     let before = snapshot(dir.path());
     // The truth robot as the input of a simulation into the same directory.
     let truth = out.join("truth.toml");
-    let o = run(
+    let o = mrrcal_env(
         &[
             "simulate",
             "--robot",
@@ -415,15 +372,15 @@ fn same_path_twice_and_input_overwrites_are_refused_before_writing() {
             "--out",
             out.to_str().unwrap(),
         ],
-        &[],
+        &[FIXED_DATE],
     );
-    assert_one_line_error(&o, "it is an input of this command", "simulate over its robot");
+    assert_one_line_error(&o, &["it is an input of this command"], 1);
     // One path given twice, directly and through a symlink.
     let link = dir.path().join("link.toml");
     std::os::unix::fs::symlink(dir.path().join("o.toml"), &link).unwrap();
     let data = out.join("data.csv");
     for json in [dir.path().join("o.toml"), link.clone()] {
-        let o = run(
+        let o = mrrcal_env(
             &[
                 "calibrate",
                 "--robot",
@@ -437,9 +394,9 @@ fn same_path_twice_and_input_overwrites_are_refused_before_writing() {
                 "--json",
                 json.to_str().unwrap(),
             ],
-            &[],
+            &[FIXED_DATE],
         );
-        assert_one_line_error(&o, "is named twice as an output", "--out = --json");
+        assert_one_line_error(&o, &["is named twice as an output"], 1);
     }
     fs::remove_file(&link).unwrap();
     assert_eq!(snapshot(dir.path()), before);
@@ -459,22 +416,21 @@ fn same_path_twice_and_input_overwrites_are_refused_before_writing() {
         if force {
             args.push("--force");
         }
-        run(&args, &[])
+        mrrcal_env(&args, &[FIXED_DATE])
     };
     let elsewhere = dir.path().join("run.json");
     let o = calibrate(&dir.path().join("cal.toml"), &data, true);
-    assert_one_line_error(&o, "it is an input of this command", "--json over --data");
+    assert_one_line_error(&o, &["it is an input of this command"], 1);
     let o = calibrate(&robot, &elsewhere, false);
-    assert_one_line_error(&o, "give --force", "--out over --robot");
+    assert_one_line_error(&o, &["give --force"], 1);
     assert!(o.stdout.is_empty(), "refused before the solve");
     assert_eq!(snapshot(dir.path()), before);
-    let o = calibrate(&robot, &elsewhere, true);
-    assert!(o.status.success(), "{}", stderr(&o));
+    ok(calibrate(&robot, &elsewhere, true));
     // compare's derived runs CSV over its measurements; analyze's JSON over its data.
     let runs = out.join("rep-runs.csv");
     fs::copy(&data, &runs).unwrap();
     let (runs_s, report) = (runs.to_str().unwrap(), out.join("rep.md"));
-    let o = run(
+    let o = mrrcal_env(
         &[
             "compare",
             "--robot",
@@ -489,16 +445,16 @@ fn same_path_twice_and_input_overwrites_are_refused_before_writing() {
         .into_iter()
         .chain(["--out", report.to_str().unwrap()])
         .collect::<Vec<_>>(),
-        &[],
+        &[FIXED_DATE],
     );
-    assert_one_line_error(&o, "it is an input of this command", "compare over its data");
+    assert_one_line_error(&o, &["it is an input of this command"], 1);
     assert_eq!(fs::read(&runs).unwrap(), fs::read(&data).unwrap());
     assert!(!report.exists());
-    let o = run(
+    let o = mrrcal_env(
         &["analyze", "--robot", "mrr1", "--data", runs_s, "--json", runs_s],
-        &[],
+        &[FIXED_DATE],
     );
-    assert_one_line_error(&o, "it is an input of this command", "analyze over its data");
+    assert_one_line_error(&o, &["it is an input of this command"], 1);
     assert_eq!(fs::read(&runs).unwrap(), fs::read(&data).unwrap());
     let calibrated = fs::read_to_string(&robot).unwrap();
     assert!(
@@ -512,15 +468,14 @@ fn symlinks_and_permissions_of_destinations_are_kept() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("d");
     let elsewhere = dir.path().join("elsewhere");
-    assert!(simulate(&out, 1, &[]).status.success());
+    simulate(&out, "1");
     fs::create_dir(&elsewhere).unwrap();
     fs::rename(out.join("truth.toml"), elsewhere.join("real.toml")).unwrap();
     std::os::unix::fs::symlink("../elsewhere/real.toml", out.join("truth.toml")).unwrap();
     fs::set_permissions(out.join("data.csv"), fs::Permissions::from_mode(0o640)).unwrap();
     let reference = dir.path().join("ref");
-    assert!(simulate(&reference, 2, &[]).status.success());
-    let o = simulate(&out, 2, &[]);
-    assert!(o.status.success(), "{}", stderr(&o));
+    simulate(&reference, "2");
+    simulate(&out, "2");
     let truth = out.join("truth.toml");
     assert!(fs::symlink_metadata(&truth).unwrap().file_type().is_symlink());
     assert_eq!(
@@ -536,6 +491,6 @@ fn symlinks_and_permissions_of_destinations_are_kept() {
     assert!(leftovers(dir.path()).is_empty(), "{:?}", leftovers(dir.path()));
     // A missing output directory is made.
     let deep = dir.path().join("a/b/c");
-    assert!(simulate(&deep, 1, &[]).status.success());
+    simulate(&deep, "1");
     assert!(deep.join("data.csv").is_file());
 }

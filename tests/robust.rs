@@ -11,25 +11,24 @@ use common::{assert_bad_input, json, mrrcal, ok};
 /// 20 mm added to x of 3 of its 60 rows (5 %).
 fn data(dir: &std::path::Path) {
     let d = |name: &str| dir.join(name).to_str().unwrap().to_string();
-    ok(mrrcal(&[
-        "simulate",
-        "--robot",
+    common::simulate(
         "arm6",
-        "--kind",
-        "pose",
-        "--poses",
-        "60",
-        "--validation-poses",
-        "40",
-        "--noise-pos",
-        "1e-5",
-        "--noise-rot",
-        "1e-5",
-        "--seed",
-        "4",
-        "--out",
-        &d("sim"),
-    ]));
+        &dir.join("sim"),
+        &[
+            "--kind",
+            "pose",
+            "--poses",
+            "60",
+            "--validation-poses",
+            "40",
+            "--noise-pos",
+            "1e-5",
+            "--noise-rot",
+            "1e-5",
+            "--seed",
+            "4",
+        ],
+    );
     // Column 7 is x (after q1..q6).
     common::with_gross_errors(&d("sim/data.csv"), &d("bad.csv"), &[7, 27, 47], 6, 0.02);
 }

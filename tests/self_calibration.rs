@@ -29,21 +29,20 @@ struct Outcome {
 
 fn self_calibrate(robot: &str, poses: usize, extra: &[&str], dir: &Path) -> Outcome {
     let d = |name: &str| dir.join(name).to_str().unwrap().to_string();
-    ok(mrrcal(&[
-        "simulate",
-        "--robot",
+    common::simulate(
         robot,
-        "--kind",
-        "distance",
-        "--poses",
-        &poses.to_string(),
-        "--noise-pos",
-        "1e-5",
-        "--seed",
-        "4",
-        "--out",
-        &d("sim"),
-    ]));
+        &dir.join("sim"),
+        &[
+            "--kind",
+            "distance",
+            "--poses",
+            &poses.to_string(),
+            "--noise-pos",
+            "1e-5",
+            "--seed",
+            "4",
+        ],
+    );
     let (data, validation, out, record) = (
         d("sim/data.csv"),
         d("sim/validation.csv"),
@@ -174,19 +173,11 @@ fn the_base_pose_is_invisible_to_distances() {
 fn unseen_parameters_are_fixed_by_default_for_position_data() {
     let dir = tempfile::tempdir().unwrap();
     let d = |name: &str| dir.path().join(name).to_str().unwrap().to_string();
-    ok(mrrcal(&[
-        "simulate",
-        "--robot",
+    common::simulate(
         "mrr1",
-        "--kind",
-        "position",
-        "--poses",
-        "30",
-        "--noise-pos",
-        "1e-5",
-        "--out",
-        &d("sim"),
-    ]));
+        &dir.path().join("sim"),
+        &["--kind", "position", "--poses", "30", "--noise-pos", "1e-5"],
+    );
     let run = |extra: &[&str], name: &str| {
         let (v, data) = (d("sim/validation.csv"), d("sim/data.csv"));
         let (out, record) = (d(&format!("{name}.toml")), d(&format!("{name}.json")));

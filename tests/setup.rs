@@ -2,6 +2,8 @@
 //! from the same files and options — the same free and fixed parameters, the same
 //! registered start, the same residuals.
 
+mod common;
+
 use clap::Parser;
 use mrrcal::args::Defaults;
 use mrrcal::cli::{Cli, Command};
@@ -13,24 +15,20 @@ use mrrcal_solvers::problem::{Residuals, Vector};
 fn calibrate_and_compare_make_the_same_problem() {
     let dir = tempfile::tempdir().unwrap();
     let d = |name: &str| dir.path().join(name).to_str().unwrap().to_string();
-    let simulate = Cli::try_parse_from([
-        "mrrcal",
-        "simulate",
-        "--robot",
+    common::simulate(
         "arm6",
-        "--kind",
-        "position",
-        "--poses",
-        "30",
-        "--noise-pos",
-        "1e-5",
-        "--seed",
-        "3",
-        "--out",
-        &d("sim"),
-    ])
-    .unwrap();
-    mrrcal::cli::run(simulate).unwrap();
+        &dir.path().join("sim"),
+        &[
+            "--kind",
+            "position",
+            "--poses",
+            "30",
+            "--noise-pos",
+            "1e-5",
+            "--seed",
+            "3",
+        ],
+    );
     let model = [
         "--model",
         "joint-offsets",

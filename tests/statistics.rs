@@ -96,23 +96,22 @@ fn standard_errors_match_the_spread_over_seeds() {
 fn residuals_flag_exactly_the_corrupted_rows() {
     let dir = tempfile::tempdir().unwrap();
     let d = |name: &str| dir.path().join(name).to_str().unwrap().to_string();
-    ok(mrrcal(&[
-        "simulate",
-        "--robot",
+    common::simulate(
         "arm6",
-        "--kind",
-        "pose",
-        "--poses",
-        "60",
-        "--noise-pos",
-        "1e-5",
-        "--noise-rot",
-        "1e-5",
-        "--seed",
-        "4",
-        "--out",
-        &d("sim"),
-    ]));
+        &dir.path().join("sim"),
+        &[
+            "--kind",
+            "pose",
+            "--poses",
+            "60",
+            "--noise-pos",
+            "1e-5",
+            "--noise-rot",
+            "1e-5",
+            "--seed",
+            "4",
+        ],
+    );
     let corrupted = [6usize, 18, 41];
     // Column 7 is x (after q1..q6).
     common::with_gross_errors(&d("sim/data.csv"), &d("bad.csv"), &corrupted, 6, 0.02);
@@ -147,21 +146,20 @@ fn residuals_flag_exactly_the_corrupted_rows() {
 fn per_row_sigma_weighs_each_measurement() {
     let dir = tempfile::tempdir().unwrap();
     let d = |name: &str| dir.path().join(name).to_str().unwrap().to_string();
-    ok(mrrcal(&[
-        "simulate",
-        "--robot",
+    common::simulate(
         "arm6",
-        "--kind",
-        "position",
-        "--poses",
-        "60",
-        "--noise-pos",
-        "1e-5",
-        "--seed",
-        "5",
-        "--out",
-        &d("sim"),
-    ]));
+        &dir.path().join("sim"),
+        &[
+            "--kind",
+            "position",
+            "--poses",
+            "60",
+            "--noise-pos",
+            "1e-5",
+            "--seed",
+            "5",
+        ],
+    );
     let text = std::fs::read_to_string(d("sim/data.csv")).unwrap();
     let mut lines: Vec<String> = Vec::new();
     for (i, line) in text.lines().enumerate() {

@@ -101,23 +101,22 @@ fn case(seed: u64, dir: &Path) -> Case {
     let nominal = robot_file(&robot_path);
     let seed_text = seed.to_string();
     let simulate = |kind: &str, out: &Path, rotation_noise: f64| {
-        ok(mrrcal(&[
-            "simulate",
-            "--robot",
+        common::simulate(
             &robot,
-            "--kind",
-            kind,
-            "--poses",
-            "30",
-            "--noise-pos",
-            &NOISE.to_string(),
-            "--noise-rot",
-            &rotation_noise.to_string(),
-            "--seed",
-            &seed_text,
-            "--out",
-            &arg(out),
-        ]));
+            out,
+            &[
+                "--kind",
+                kind,
+                "--poses",
+                "30",
+                "--noise-pos",
+                &NOISE.to_string(),
+                "--noise-rot",
+                &rotation_noise.to_string(),
+                "--seed",
+                &seed_text,
+            ],
+        );
     };
     simulate("three-point", &sub("tp"), 0.0);
     simulate("pose", &sub("pose"), NOISE_ROTATION);

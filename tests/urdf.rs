@@ -332,19 +332,11 @@ fn export_equals_mrrcal_fk_and_import_round_trips() {
     let path = |name: &str| dir.path().join(name).to_str().unwrap().to_string();
     std::fs::write(path("all.toml"), ALL_JOINTS).unwrap();
     // A calibrated arm6 (the truth of a simulation carries a [calibration] table).
-    ok(mrrcal(&[
-        "simulate",
-        "--robot",
+    common::simulate(
         "arm6",
-        "--kind",
-        "position",
-        "--poses",
-        "2",
-        "--seed",
-        "3",
-        "--out",
-        &path("sim"),
-    ]));
+        &dir.path().join("sim"),
+        &["--kind", "position", "--poses", "2", "--seed", "3"],
+    );
     let imported = import_and_compare("ur5_like.urdf", "world", "tool0", dir.path());
     let robots = [
         path("all.toml"),
@@ -657,9 +649,7 @@ fn patched_urdf_differs_only_in_origins_and_has_the_calibrated_kinematics() {
         assert_eq!(robot_text(&same), robot_text(&data(file)), "{file} {tip}");
         // A "calibrated" robot: the truth of a simulation, every parameter changed.
         let sim = path(&format!("sim-{tip}"));
-        ok(mrrcal(&[
-            "simulate", "--robot", &nominal, "--poses", "2", "--seed", seed, "--out", &sim,
-        ]));
+        common::simulate(&nominal, Path::new(&sim), &["--poses", "2", "--seed", seed]);
         let calibrated = format!("{sim}/truth.toml");
         let patched = path(&format!("{tip}.urdf"));
         ok(mrrcal(&[
@@ -762,25 +752,24 @@ fn a_tool_tilt_and_a_marker_offset_are_calibrated_on_every_chain_kind() {
         with_tool_error(&nominal, [0.0012, -0.0016, 0.0], [tilt, 0.0, -tilt / 2.0], &truth);
         let sim = path(&format!("{file}-sim"));
         let noise_text = noise.to_string();
-        ok(mrrcal(&[
-            "simulate",
-            "--robot",
+        common::simulate(
             &truth,
-            "--error-sigma",
-            "0",
-            "--kind",
-            "pose",
-            "--poses",
-            "30",
-            "--noise-pos",
-            &noise_text,
-            "--noise-rot",
-            &noise_text,
-            "--seed",
-            "6",
-            "--out",
-            &sim,
-        ]));
+            Path::new(&sim),
+            &[
+                "--error-sigma",
+                "0",
+                "--kind",
+                "pose",
+                "--poses",
+                "30",
+                "--noise-pos",
+                &noise_text,
+                "--noise-rot",
+                &noise_text,
+                "--seed",
+                "6",
+            ],
+        );
         let fixed: Vec<String> = (1..n).map(|k| format!("m{k}.*")).collect();
         let cal = path(&format!("{file}-cal.toml"));
         ok(mrrcal(&[
@@ -833,21 +822,20 @@ fn joint_offsets_are_exported_by_joint_name_and_nothing_else_is_passed_off_as_on
     truth.modules[2].pry.z += 0.01;
     truth.modules[0].body.z += 0.003;
     std::fs::write(path("truth.toml"), mrrcal_problems::io::robot_toml::write(&truth)).unwrap();
-    ok(mrrcal(&[
-        "simulate",
-        "--robot",
+    common::simulate(
         &path("truth.toml"),
-        "--error-sigma",
-        "0",
-        "--kind",
-        "pose",
-        "--poses",
-        "20",
-        "--seed",
-        "7",
-        "--out",
-        &path("sim"),
-    ]));
+        &dir.path().join("sim"),
+        &[
+            "--error-sigma",
+            "0",
+            "--kind",
+            "pose",
+            "--poses",
+            "20",
+            "--seed",
+            "7",
+        ],
+    );
     let n = truth.modules.len();
     let mut fixed: Vec<String> = (1..n)
         .flat_map(|k| ["dx", "dy", "dp", "dr"].map(|s| format!("m{k}.{s}")))
@@ -893,15 +881,7 @@ fn joint_offsets_are_exported_by_joint_name_and_nothing_else_is_passed_off_as_on
     assert!((value("track") - 0.003).abs() < 1e-9, "{yaml}");
     assert!(value("joint_a5").abs() < 1e-9, "{yaml}");
     // A calibration that corrected link lengths is not a set of joint offsets.
-    ok(mrrcal(&[
-        "simulate",
-        "--robot",
-        &nominal,
-        "--poses",
-        "2",
-        "--out",
-        &path("sim2"),
-    ]));
+    common::simulate(&nominal, &dir.path().join("sim2"), &["--poses", "2"]);
     assert_bad_input(
         &mrrcal(&[
             "export-offsets",
