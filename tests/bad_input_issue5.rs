@@ -5,12 +5,8 @@
 
 mod common;
 
-use common::{assert_one_line_error, files_in, mrrcal};
+use common::{assert_one_line_error, files_in, mrrcal, test_data};
 use std::path::Path;
-
-fn data(name: &str) -> String {
-    format!("{}/tests/data/{name}", env!("CARGO_MANIFEST_DIR"))
-}
 
 /// Runs `args` (with `DIR/` standing for a fresh directory holding the `setup` files)
 /// and checks the
@@ -110,7 +106,7 @@ fn urdf_joints_with_missing_links_or_unsupported_types_are_located() {
 
 #[test]
 fn unknown_base_or_tip_links_and_broken_chains_are_refused() {
-    let ur5 = data("ur5_like.urdf");
+    let ur5 = test_data("ur5_like.urdf");
     let import = |extra: &[&str], needles: &[&str]| {
         let mut args = vec!["import-urdf", ur5.as_str(), "--out", "DIR/out.toml"];
         args.extend_from_slice(extra);

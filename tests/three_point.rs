@@ -9,10 +9,9 @@
 
 mod common;
 
-use common::{mrrcal, ok};
+use common::{mrrcal, ok, robot_file};
 use mrrcal_problems::builtin;
 use mrrcal_problems::calibration::{CalibrationProblem, Weights};
-use mrrcal_problems::io::robot_toml;
 use mrrcal_problems::kinematics::Chain;
 use mrrcal_problems::measurement::MeasurementKind;
 use mrrcal_problems::params::ParameterLayout;
@@ -25,11 +24,6 @@ use mrrcal_solvers::registry::{self, SOLVER_NAMES};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use std::path::Path;
-
-fn robot_file(path: &Path) -> Robot {
-    let name = path.to_str().unwrap();
-    robot_toml::parse(&std::fs::read_to_string(path).unwrap(), name).unwrap()
-}
 
 /// RMS tip position error (m) and orientation error (rad) of `model` against `truth`
 /// over 300 joint configurations drawn within the limits.
@@ -45,11 +39,6 @@ fn model_error(model: &Robot, truth: &Robot) -> (f64, f64) {
         r += rotation_angle(&(ta.rotation * tb.rotation.transpose())).powi(2);
     }
     ((p / n as f64).sqrt(), (r / n as f64).sqrt())
-}
-
-/// The JSON run record of a calibrate call.
-fn record(path: &Path) -> serde_json::Value {
-    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
 }
 
 const NOISE: f64 = 1e-5;
@@ -120,9 +109,9 @@ fn case(seed: u64, dir: &Path) -> Case {
     };
     simulate("three-point", &sub("tp"), 0.0);
     simulate("pose", &sub("pose"), NOISE_ROTATION);
-    let truth = robot_file(&sub("tp").join("truth.toml"));
+    let truth = robot_file(sub("tp").join("truth.toml"));
     // The seed draws the errors first: both kinds share the truth.
-    assert_eq!(truth.modules, robot_file(&sub("pose").join("truth.toml")).modules);
+    assert_eq!(truth.modules, robot_file(sub("pose").join("truth.toml")).modules);
     let calibrate = |data: &Path, method: Option<&str>, name: &str| -> (Robot, serde_json::Value) {
         let out = dir.join(format!("{name}-{seed}.toml"));
         let json = dir.join(format!("{name}-{seed}.json"));
@@ -146,7 +135,7 @@ fn case(seed: u64, dir: &Path) -> Case {
         }
         let args: Vec<&str> = args.iter().map(String::as_str).collect();
         ok(mrrcal(&args));
-        (robot_file(&out), record(&json))
+        (robot_file(&out), common::json(&json))
     };
     let mut three_point = [(0.0, 0.0); 3];
     let mut validation_after = [0.0; 3];

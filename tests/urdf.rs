@@ -11,17 +11,13 @@
 
 mod common;
 
-use common::{assert_bad_input, mrrcal, ok};
+use common::{assert_bad_input, mrrcal, ok, robot_file, test_data};
 use mrrcal_problems::rotation::pry_matrix;
 use nalgebra::{Isometry3, Translation3, Unit, UnitQuaternion, Vector3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::collections::HashMap;
 use std::path::Path;
-
-fn data(name: &str) -> String {
-    format!("{}/tests/data/{name}", env!("CARGO_MANIFEST_DIR"))
-}
 
 /// One `<joint>` of a URDF, read with plain string search.
 #[derive(Debug, Clone)]
@@ -208,7 +204,7 @@ fn import_and_compare(file: &str, base: &str, tip: &str, dir: &Path) -> String {
     let out = out.to_str().unwrap().to_string();
     ok(mrrcal(&[
         "import-urdf",
-        &data(file),
+        &test_data(file),
         "--base",
         base,
         "--tip",
@@ -216,7 +212,7 @@ fn import_and_compare(file: &str, base: &str, tip: &str, dir: &Path) -> String {
         "--out",
         &out,
     ]));
-    let urdf = std::fs::read_to_string(data(file)).unwrap();
+    let urdf = std::fs::read_to_string(test_data(file)).unwrap();
     let c = chain(&urdf, base, tip);
     let angles: Vec<bool> = moving(&c).iter().map(|j| j.kind != "prismatic").collect();
     let mut rng = ChaCha8Rng::seed_from_u64(11);
@@ -230,10 +226,6 @@ fn import_and_compare(file: &str, base: &str, tip: &str, dir: &Path) -> String {
         );
     }
     out
-}
-
-fn robot_file(path: &str) -> mrrcal_problems::robot::Robot {
-    mrrcal_problems::io::robot_toml::parse(&std::fs::read_to_string(path).unwrap(), path).unwrap()
 }
 
 #[test]
@@ -286,7 +278,7 @@ fn imported_kuka_like_chain_on_a_track_has_the_urdf_forward_kinematics() {
     let out = dir.path().join("default.toml");
     ok(mrrcal(&[
         "import-urdf",
-        &data("kuka_like.urdf"),
+        &test_data("kuka_like.urdf"),
         "--out",
         out.to_str().unwrap(),
     ]));
@@ -392,7 +384,7 @@ fn mobile_arm_imports_leniently_with_names_masses_limits_and_a_tool_module() {
     import_and_compare("mobile_arm.urdf", "arm_2_link", "finger_left", dir.path());
     let out = ok(mrrcal(&[
         "import-urdf",
-        &data("mobile_arm.urdf"),
+        &test_data("mobile_arm.urdf"),
         "--base",
         "world",
         "--tip",
@@ -464,14 +456,14 @@ fn mobile_arm_imports_leniently_with_names_masses_limits_and_a_tool_module() {
     assert_eq!(robot.modules[5].inertial, None);
     // The defaults cannot choose among the arm, the head and a finger.
     assert_bad_input(
-        &mrrcal(&["import-urdf", &data("mobile_arm.urdf"), "--out", &arm]),
+        &mrrcal(&["import-urdf", &test_data("mobile_arm.urdf"), "--out", &arm]),
         &["camera_optical, tool_link, finger_left", "--tip"],
     );
     // A mimic joint or a floating joint inside the chain is refused, by name.
     assert_bad_input(
         &mrrcal(&[
             "import-urdf",
-            &data("mobile_arm.urdf"),
+            &test_data("mobile_arm.urdf"),
             "--tip",
             "finger_right",
             "--out",
@@ -486,7 +478,7 @@ fn mobile_arm_imports_leniently_with_names_masses_limits_and_a_tool_module() {
     assert_bad_input(
         &mrrcal(&[
             "import-urdf",
-            &data("mobile_arm.urdf"),
+            &test_data("mobile_arm.urdf"),
             "--tip",
             "pallet",
             "--out",
@@ -497,7 +489,7 @@ fn mobile_arm_imports_leniently_with_names_masses_limits_and_a_tool_module() {
     assert_bad_input(
         &mrrcal(&[
             "import-urdf",
-            &data("mobile_arm.urdf"),
+            &test_data("mobile_arm.urdf"),
             "--base",
             "head",
             "--tip",
@@ -548,7 +540,7 @@ fn standalone_export_keeps_names_continuous_joints_and_drives() {
         "--out",
         &path("b.toml"),
     ]));
-    let (a, b) = (robot_file(&arm), robot_file(&path("b.toml")));
+    let (a, b) = (robot_file(&arm), robot_file(path("b.toml")));
     assert_eq!(a.modules.len(), b.modules.len());
     for (m, n) in a.modules.iter().zip(&b.modules) {
         assert_eq!(
@@ -642,11 +634,11 @@ fn patched_urdf_differs_only_in_origins_and_has_the_calibrated_kinematics() {
             "export-urdf",
             &nominal,
             "--urdf",
-            &data(file),
+            &test_data(file),
             "--out",
             &same,
         ]));
-        assert_eq!(robot_text(&same), robot_text(&data(file)), "{file} {tip}");
+        assert_eq!(robot_text(&same), robot_text(&test_data(file)), "{file} {tip}");
         // A "calibrated" robot: the truth of a simulation, every parameter changed.
         let sim = path(&format!("sim-{tip}"));
         common::simulate(&nominal, Path::new(&sim), &["--poses", "2", "--seed", seed]);
@@ -656,11 +648,11 @@ fn patched_urdf_differs_only_in_origins_and_has_the_calibrated_kinematics() {
             "export-urdf",
             &calibrated,
             "--urdf",
-            &data(file),
+            &test_data(file),
             "--out",
             &patched,
         ]));
-        let (original, new) = (robot_text(&data(file)), robot_text(&patched));
+        let (original, new) = (robot_text(&test_data(file)), robot_text(&patched));
         if tip == "wrist_3_link" {
             // The tip is the last joint's child: the tool frame is a new link.
             let at = new
@@ -715,7 +707,7 @@ fn patched_urdf_differs_only_in_origins_and_has_the_calibrated_kinematics() {
             "export-urdf",
             &renamed,
             "--urdf",
-            &data("ur5_like.urdf"),
+            &test_data("ur5_like.urdf"),
             "--out",
             &path("x.urdf"),
         ]),
@@ -909,7 +901,7 @@ fn the_measurement_frame_is_exported_only_on_request() {
         Translation3::new(0.5, -0.2, 0.1),
         axis(Vector3::x(), 1.0) * axis(Vector3::y(), -2.0) * axis(Vector3::z(), 30.0),
     );
-    let urdf = robot_text(&data("ur5_like.urdf"));
+    let urdf = robot_text(&test_data("ur5_like.urdf"));
     let c = chain(&urdf, "world", "tool0");
     let angles = vec![true; 6];
     let mut rng = ChaCha8Rng::seed_from_u64(12);
@@ -919,7 +911,7 @@ fn the_measurement_frame_is_exported_only_on_request() {
         let mut args = vec!["export-urdf", calibrated.as_str(), "--out", standalone.as_str()];
         args.extend(extra);
         ok(mrrcal(&args));
-        let original = data("ur5_like.urdf");
+        let original = test_data("ur5_like.urdf");
         let mut args = vec![
             "export-urdf",
             calibrated.as_str(),

@@ -77,6 +77,18 @@ pub fn ok(o: Output) -> String {
     stdout(&o)
 }
 
+/// The path of the test input `tests/data/<name>`.
+pub fn test_data(name: &str) -> String {
+    format!("{}/tests/data/{name}", env!("CARGO_MANIFEST_DIR"))
+}
+
+/// A robot file (docs/robot-toml.md), parsed.
+pub fn robot_file(path: impl AsRef<Path>) -> mrrcal_problems::robot::Robot {
+    let path = path.as_ref();
+    let name = path.to_str().expect("a UTF-8 path");
+    mrrcal_problems::io::robot_toml::parse(&std::fs::read_to_string(path).unwrap(), name).unwrap()
+}
+
 /// A JSON file, parsed.
 pub fn json(path: impl AsRef<Path>) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
