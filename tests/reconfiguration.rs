@@ -90,7 +90,7 @@ fn path_matrices_of_eq_7_3_and_7_4_give_the_thesis_chain_orders() {
 fn ga_on_the_reconfigured_mrr1_reaches_the_fitness_of_fig_7_5() {
     let dir = tempfile::tempdir().unwrap();
     let d = |name: &str| dir.path().join(name).to_str().unwrap().to_string();
-    common::simulate(
+    let one = common::simulate(
         "mrr1-reconfigured",
         &dir.path().join("one"),
         &[
@@ -111,9 +111,9 @@ fn ga_on_the_reconfigured_mrr1_reaches_the_fitness_of_fig_7_5() {
         "--robot",
         "mrr1-reconfigured",
         "--data",
-        &d("one/data.csv"),
+        &one.data,
         "--validation",
-        &d("one/validation.csv"),
+        &one.validation,
         "--solver",
         "ga",
         // Fig. 7.5 searches all 18 parameters, seen or not.

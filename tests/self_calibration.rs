@@ -29,7 +29,7 @@ struct Outcome {
 
 fn self_calibrate(robot: &str, poses: usize, extra: &[&str], dir: &Path) -> Outcome {
     let d = |name: &str| dir.join(name).to_str().unwrap().to_string();
-    common::simulate(
+    let sim = common::simulate(
         robot,
         &dir.join("sim"),
         &[
@@ -43,12 +43,7 @@ fn self_calibrate(robot: &str, poses: usize, extra: &[&str], dir: &Path) -> Outc
             "4",
         ],
     );
-    let (data, validation, out, record) = (
-        d("sim/data.csv"),
-        d("sim/validation.csv"),
-        d("cal.toml"),
-        d("run.json"),
-    );
+    let (data, validation, out, record) = (sim.data, sim.validation, d("cal.toml"), d("run.json"));
     let mut args = vec![
         "calibrate",
         "--robot",

@@ -14,8 +14,7 @@ use mrrcal_solvers::problem::{Residuals, Vector};
 #[test]
 fn calibrate_and_compare_make_the_same_problem() {
     let dir = tempfile::tempdir().unwrap();
-    let d = |name: &str| dir.path().join(name).to_str().unwrap().to_string();
-    common::simulate(
+    let sim = common::simulate(
         "arm6",
         &dir.path().join("sim"),
         &[
@@ -41,9 +40,9 @@ fn calibrate_and_compare_make_the_same_problem() {
         "--robot",
         "arm6",
         "--data",
-        &d("sim/data.csv"),
+        &sim.data,
         "--validation",
-        &d("sim/validation.csv"),
+        &sim.validation,
     ];
     let args = |command: &str, out: &str| {
         let mut v = vec!["mrrcal", command];

@@ -742,11 +742,10 @@ fn a_tool_tilt_and_a_marker_offset_are_calibrated_on_every_chain_kind() {
         let truth = path(&format!("{file}-truth.toml"));
         // A 2 mm marker offset and a 0.1° flange tilt.
         with_tool_error(&nominal, [0.0012, -0.0016, 0.0], [tilt, 0.0, -tilt / 2.0], &truth);
-        let sim = path(&format!("{file}-sim"));
         let noise_text = noise.to_string();
-        common::simulate(
+        let sim = common::simulate(
             &truth,
-            Path::new(&sim),
+            &dir.path().join(format!("{file}-sim")),
             &[
                 "--error-sigma",
                 "0",
@@ -769,9 +768,9 @@ fn a_tool_tilt_and_a_marker_offset_are_calibrated_on_every_chain_kind() {
             "--robot",
             &nominal,
             "--data",
-            &format!("{sim}/data.csv"),
+            &sim.data,
             "--validation",
-            &format!("{sim}/validation.csv"),
+            &sim.validation,
             "--solver",
             "lm",
             "--frame",
@@ -873,14 +872,9 @@ fn joint_offsets_are_exported_by_joint_name_and_nothing_else_is_passed_off_as_on
     assert!((value("track") - 0.003).abs() < 1e-9, "{yaml}");
     assert!(value("joint_a5").abs() < 1e-9, "{yaml}");
     // A calibration that corrected link lengths is not a set of joint offsets.
-    common::simulate(&nominal, &dir.path().join("sim2"), &["--poses", "2"]);
+    let sim2 = common::simulate(&nominal, &dir.path().join("sim2"), &["--poses", "2"]);
     assert_bad_input(
-        &mrrcal(&[
-            "export-offsets",
-            &path("sim2/truth.toml"),
-            "--out",
-            &path("x.yaml"),
-        ]),
+        &mrrcal(&["export-offsets", &sim2.truth, "--out", &path("x.yaml")]),
         &["corrected more than joint offsets", "joint_a1.dx"],
     );
 }
