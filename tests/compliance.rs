@@ -65,13 +65,21 @@ fn calibrate(dir: &Path, name: &str, data: &common::Simulated, extra: &[&str]) -
     (robot, rms)
 }
 
-/// The identified compliances `(name, estimate, standard error)` of a calibrated robot.
+/// The identified compliances `(canonical name, estimate, standard error)` of a
+/// calibrated robot (its parameters are labelled `m2.c (shoulder.c)`).
 fn compliances(robot: &Robot) -> Vec<(String, f64, f64)> {
     let c = robot.calibration.as_ref().unwrap();
     c.identified
         .iter()
-        .filter(|(name, _)| name.ends_with(".c"))
-        .map(|(name, v)| (name.clone(), *v, c.statistics[&format!("standard_error.{name}")]))
+        .map(|(label, v)| (label.split(' ').next().unwrap(), label, v))
+        .filter(|(name, _, _)| name.ends_with(".c"))
+        .map(|(name, label, v)| {
+            (
+                name.to_string(),
+                *v,
+                c.statistics[&format!("standard_error.{label}")],
+            )
+        })
         .collect()
 }
 
@@ -135,6 +143,28 @@ fn compliances_and_offsets_are_recovered_and_reach_the_noise_floor() {
     assert!(
         rms_without > 5.0 * rms_with,
         "without compliance {rms_without:e} m, with {rms_with:e} m"
+    );
+    // --model auto --compliance: cross-validation finds the complete model.
+    let run = path(dir.path(), "auto.json");
+    calibrate(
+        dir.path(),
+        "auto.toml",
+        &sim,
+        &["--model", "auto", "--compliance", "--json", &run],
+    );
+    let record = common::json(&run);
+    let chosen: Vec<&serde_json::Value> = record["setup"]["cross_validation"]["candidates"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|c| c["chosen"] == true)
+        .collect();
+    assert_eq!(chosen.len(), 1);
+    assert_eq!(
+        (chosen[0]["model"].as_str(), chosen[0]["compliance"].as_bool()),
+        (Some("joint-offsets"), Some(true)),
+        "{}",
+        record["setup"]["cross_validation"]
     );
     // export-offsets refuses to drop the compliances; export-urdf warns.
     let cal = path(dir.path(), "with.toml");

@@ -739,6 +739,7 @@ pub fn run(args: &DesignArgs) -> Result<(), CliError> {
     let p = model.candidates.params();
     let rows = model.problem.rows_per_measurement();
     let minimum = p.div_ceil(rows).max(1);
+    crate::report::console::warn(&model.setup);
     for note in &model.setup.notes {
         crate::outln!("note: {note}");
     }

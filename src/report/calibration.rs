@@ -555,11 +555,11 @@ mod tests {
             "{out}"
         );
         assert!(
-            out.contains("| `registration` | 6 | 2.50e-6 ± 2.50e-7 | 1.2500 |  |"),
+            out.contains("| `registration` | 6 | 2.50e0 ± 2.50e-1 | 1.2500 |  |"),
             "{out}"
         );
         assert!(
-            out.contains("| **`joint-offsets`** | 9 | **1.00e-9 ± 1.00e-10** | 0.0512 | yes |"),
+            out.contains("| **`joint-offsets`** | 9 | **1.00e-3 ± 1.00e-4** | 0.0512 | yes |"),
             "{out}"
         );
         assert!(out.contains("`full` skipped: no degree of freedom left"), "{out}");
