@@ -229,10 +229,12 @@ pub struct ModelArgs {
     /// Orientation weight w2 of the residual and fitness (Eq. 5.4), per radian.
     #[arg(long, conflicts_with = "sigma_rot")]
     pub w2: Option<f64>,
-    /// σ of a measured coordinate, e.g. 0.2mm or 2e-4 (metres): w1 = 1/σ.
+    /// σ of a measured coordinate, e.g. 0.2mm or 2e-4 (metres): w1 = 1/σ; or three
+    /// values for the x, y, z axes of the measurement frame (0.1mm,0.1mm,0.3mm).
     #[arg(long, value_name = "LENGTH")]
     pub sigma_pos: Option<String>,
-    /// σ of a measured rotation per axis, e.g. 0.1deg or 1e-3 (radians): w2 = 1/σ.
+    /// σ of a measured rotation per axis, e.g. 0.1deg or 1e-3 (radians): w2 = 1/σ; or
+    /// three values for the rotation vector's x, y, z components.
     #[arg(long, value_name = "ANGLE")]
     pub sigma_rot: Option<String>,
     /// The parameters the data cannot see: fix (hold them at nominal; the default of
@@ -303,6 +305,46 @@ pub fn parse_angle(text: &str, option: &str) -> Result<f64, CliError> {
         ],
         "an angle such as 0.1deg or 1e-3 (rad)",
     )
+}
+
+/// `--sigma-pos` / `--sigma-rot`: one σ for every axis, or three (x, y, z of the
+/// measurement frame).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct PerAxisSigma([f64; 3]);
+
+impl PerAxisSigma {
+    fn parse(
+        text: &str,
+        option: &str,
+        one: fn(&str, &str) -> Result<f64, CliError>,
+    ) -> Result<Self, CliError> {
+        let values: Vec<f64> = text
+            .split(',')
+            .map(|v| one(v, option))
+            .collect::<Result<_, _>>()?;
+        match values[..] {
+            [s] => Ok(PerAxisSigma([s; 3])),
+            [x, y, z] => Ok(PerAxisSigma([x, y, z])),
+            _ => Err(CliError::Usage(format!(
+                "{option}: '{text}' has {} values; give one σ, or three (x, y, z)",
+                values.len()
+            ))),
+        }
+    }
+
+    /// σ̄ = (σₓσ_yσ_z)^⅓: w = 1/σ̄, and the per-axis factors σ̄/σ make the rows 1/σ.
+    fn geometric_mean(self) -> f64 {
+        self.0.iter().product::<f64>().cbrt()
+    }
+
+    fn factors(self) -> [f64; 3] {
+        self.0.map(|s| self.geometric_mean() / s)
+    }
+
+    /// The RMS σ per coordinate, √((σₓ² + σ_y² + σ_z²)/3): the noise floor's σ.
+    fn rms(self) -> f64 {
+        (self.0.iter().map(|s| s * s).sum::<f64>() / 3.0).sqrt()
+    }
 }
 
 fn parse_quantity(text: &str, option: &str, units: &[(&str, f64)], what: &str) -> Result<f64, CliError> {
@@ -376,21 +418,23 @@ impl ModelArgs {
             &ThreePointMethod::NAMES,
         )?
         .unwrap_or(ThreePointMethod::DEFAULT);
-        let sigma_position = self
+        let position = self
             .sigma_pos
             .as_deref()
-            .map(|s| parse_length(s, "--sigma-pos"))
+            .map(|s| PerAxisSigma::parse(s, "--sigma-pos", parse_length))
             .transpose()?;
-        let sigma_rotation = self
+        let rotation = self
             .sigma_rot
             .as_deref()
-            .map(|s| parse_angle(s, "--sigma-rot"))
+            .map(|s| PerAxisSigma::parse(s, "--sigma-rot", parse_angle))
             .transpose()?;
         let weights = WeightSpec {
-            position: sigma_position.map_or(self.w1.unwrap_or(1.0), |s| 1.0 / s),
-            orientation: sigma_rotation.map_or(self.w2.unwrap_or(1.0), |s| 1.0 / s),
-            sigma_position,
-            sigma_rotation,
+            position: position.map_or(self.w1.unwrap_or(1.0), |s| 1.0 / s.geometric_mean()),
+            orientation: rotation.map_or(self.w2.unwrap_or(1.0), |s| 1.0 / s.geometric_mean()),
+            sigma_position: position.map(|s| s.rms()),
+            sigma_rotation: rotation.map(|s| s.rms()),
+            position_axes: position.map_or([1.0; 3], |s| s.factors()),
+            orientation_axes: rotation.map_or([1.0; 3], |s| s.factors()),
         };
         let loss = LossSpec {
             loss: self

@@ -418,10 +418,7 @@ fn noise_much_larger_than_the_errors() {
 #[test]
 fn weights_of_zero() {
     for (position, orientation) in [(0.0, 0.0), (1.0, 0.0), (0.0, 1.0)] {
-        let weights = Weights {
-            position,
-            orientation,
-        };
+        let weights = Weights::new(position, orientation);
         let layout = ParameterLayout::new(3, false, &[]).unwrap();
         let data = mrr1_data(MeasurementKind::Pose, 20);
         let p = CalibrationProblem::new(builtin::mrr1(), layout, data, weights).unwrap();

@@ -41,22 +41,46 @@ use mrrcal_solvers::problem::{
 };
 use nalgebra::{Matrix3, Vector3};
 
-/// Weights of position and orientation errors (Eq. 5.4's w₁, w₂).
+/// Weights of position and orientation errors (Eq. 5.4's w₁, w₂), with optional
+/// per-axis factors: the residual's x, y, z position rows are weighted w₁·aₓ, w₁·a_y,
+/// w₁·a_z (axes of the measurement frame) and its rotation-vector rows w₂·bₓ, … —
+/// `--sigma-pos σx,σy,σz` gives w₁ = 1/σ̄ (σ̄ their geometric mean) and a = σ̄/σ, so the
+/// rows are weighted 1/σₓ, 1/σ_y, 1/σ_z. The GA's fitness (Eq. 5.3–5.4) uses the
+/// factors on the position error, ‖a ∘ Δp‖, and w₂ alone on the spectral norm.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Weights {
     /// w₁, per metre.
     pub position: f64,
     /// w₂, per radian.
     pub orientation: f64,
+    /// Per-axis factors of w₁ (ones: isotropic).
+    pub position_axes: Vector3<f64>,
+    /// Per-axis factors of w₂ (ones: isotropic).
+    pub orientation_axes: Vector3<f64>,
+}
+
+impl Weights {
+    /// Isotropic weights w₁, w₂.
+    pub fn new(position: f64, orientation: f64) -> Self {
+        Weights {
+            position,
+            orientation,
+            position_axes: Vector3::repeat(1.0),
+            orientation_axes: Vector3::repeat(1.0),
+        }
+    }
+
+    /// Whether some axis is weighted differently from another.
+    pub fn is_anisotropic(&self) -> bool {
+        let uneven = |a: &Vector3<f64>| a.iter().any(|&v| v != a.x);
+        uneven(&self.position_axes) || uneven(&self.orientation_axes)
+    }
 }
 
 impl Default for Weights {
     /// w₁ = w₂ = 1, as in the thesis's GA panel (Fig. 6.8).
     fn default() -> Self {
-        Weights {
-            position: 1.0,
-            orientation: 1.0,
-        }
+        Weights::new(1.0, 1.0)
     }
 }
 
@@ -223,6 +247,16 @@ impl CalibrationProblem {
                 dataset.name
             ));
         }
+        let axes_ok = |a: &Vector3<f64>| a.iter().all(|v| v.is_finite() && *v > 0.0);
+        if !(axes_ok(&weights.position_axes) && axes_ok(&weights.orientation_axes)) {
+            return Err("per-axis weight factors must be finite and > 0".into());
+        }
+        if weights.is_anisotropic() && dataset.kind == MeasurementKind::Distance {
+            return Err(format!(
+                "{}: per-axis σ applies to positions, poses and three-point data, not to distances",
+                dataset.name
+            ));
+        }
         if !(weights.position.is_finite() && weights.orientation.is_finite())
             || weights.position < 0.0
             || weights.orientation < 0.0
@@ -365,6 +399,17 @@ impl CalibrationProblem {
         m.sigma.map_or(self.weights.position, |sigma| 1.0 / sigma)
     }
 
+    /// The weights of measurement m's x, y, z position rows: its
+    /// [`Self::position_weight`] times the per-axis factors.
+    fn position_weights(&self, m: &Measurement) -> Vector3<f64> {
+        self.weights.position_axes * self.position_weight(m)
+    }
+
+    /// The weights of the three rotation-vector rows: w₂ times the per-axis factors.
+    fn orientation_weights(&self) -> Vector3<f64> {
+        self.weights.orientation_axes * self.weights.orientation
+    }
+
     /// Residual rows of one measurement, written into `out`.
     fn measurement_residual(
         &self,
@@ -373,23 +418,32 @@ impl CalibrationProblem {
         motions: &MeasurementMotions,
         out: &mut [f64],
     ) {
-        let w1 = self.position_weight(m);
-        let w2 = self.weights.orientation;
+        let w1 = self.position_weights(m);
+        let w2 = self.orientation_weights();
         let tip = chain.tip_with_motions(&motions.a);
         match &m.observation {
-            Observation::Position(p) => write3(out, 0, &((tip.position - p) * w1)),
+            Observation::Position(p) => write3(out, 0, &(tip.position - p).component_mul(&w1)),
             Observation::Pose { position, rotation } => {
-                write3(out, 0, &((tip.position - position) * w1));
-                write3(out, 3, &(log_so3(&(tip.rotation * rotation.transpose())) * w2));
+                write3(out, 0, &(tip.position - position).component_mul(&w1));
+                write3(
+                    out,
+                    3,
+                    &log_so3(&(tip.rotation * rotation.transpose())).component_mul(&w2),
+                );
             }
             Observation::ThreePoint(points) => {
                 for (k, t) in self.target().iter().enumerate() {
-                    write3(out, 3 * k, &((tip.position + tip.rotation * t - points[k]) * w1));
+                    write3(
+                        out,
+                        3 * k,
+                        &(tip.position + tip.rotation * t - points[k]).component_mul(&w1),
+                    );
                 }
             }
             Observation::Distance { distance, .. } => {
                 let b = chain.tip_with_motions(&motions.b);
-                out[0] = w1 * ((tip.position - b.position).norm() - distance);
+                // Distances are isotropic (checked in `new`): every factor is 1.
+                out[0] = w1.x * ((tip.position - b.position).norm() - distance);
             }
         }
     }
@@ -494,8 +548,8 @@ impl CalibrationProblem {
         scratch: &mut Scratch,
         block: &mut [f64],
     ) {
-        let w1 = self.position_weight(m);
-        let w2 = self.weights.orientation;
+        let w1 = self.position_weights(m);
+        let w2 = self.orientation_weights();
         let rows = self.rows_per_measurement;
         let mut set3 = |row: usize, column: usize, v: &Vector3<f64>| {
             let at = column * rows + row;
@@ -509,22 +563,22 @@ impl CalibrationProblem {
         match &m.observation {
             Observation::Position(_) => {
                 for (column, s) in sens.iter().enumerate() {
-                    set3(0, column, &(s.point(&tip.position) * w1));
+                    set3(0, column, &s.point(&tip.position).component_mul(&w1));
                 }
             }
             Observation::Pose { rotation, .. } => {
                 let jinv: Matrix3<f64> =
                     left_jacobian_inverse(&log_so3(&(tip.rotation * rotation.transpose())));
                 for (column, s) in sens.iter().enumerate() {
-                    set3(0, column, &(s.point(&tip.position) * w1));
-                    set3(3, column, &(jinv * s.rotation * w2));
+                    set3(0, column, &s.point(&tip.position).component_mul(&w1));
+                    set3(3, column, &(jinv * s.rotation).component_mul(&w2));
                 }
             }
             Observation::ThreePoint(_) => {
                 for (k, t) in self.target().iter().enumerate() {
                     let p = tip.position + tip.rotation * t;
                     for (column, s) in sens.iter().enumerate() {
-                        set3(3 * k, column, &(s.point(&p) * w1));
+                        set3(3 * k, column, &s.point(&p).component_mul(&w1));
                     }
                 }
             }
@@ -534,7 +588,7 @@ impl CalibrationProblem {
                 let n = d.norm();
                 let u = if n > 0.0 { d / n } else { Vector3::zeros() };
                 for (column, (a, b)) in sens.iter().zip(sens_b.iter()).enumerate() {
-                    block[column * rows] = w1 * u.dot(&(a.point(&tip.position) - b.point(&tip_b.position)));
+                    block[column * rows] = w1.x * u.dot(&(a.point(&tip.position) - b.point(&tip_b.position)));
                 }
             }
         }
@@ -591,25 +645,25 @@ impl Merit for CalibrationProblem {
         let target = self.target();
         let mut total = 0.0;
         for (m, motions) in self.dataset.measurements.iter().zip(&self.motions) {
-            let w1 = self.position_weight(m);
+            let w1 = self.position_weights(m);
             let motions = self.motions_of(&chain, m, motions);
             let tip = chain.tip_with_motions(&motions.a);
             total += match &m.observation {
-                Observation::Position(p) => w1 * (tip.position - p).norm(),
+                Observation::Position(p) => (tip.position - p).component_mul(&w1).norm(),
                 Observation::Pose { position, rotation } => {
-                    w1 * (tip.position - position).norm()
+                    (tip.position - position).component_mul(&w1).norm()
                         + w2 * rotation_difference_spectral_norm(&tip.rotation, rotation)
                 }
                 Observation::ThreePoint(points) => {
-                    w1 * target
+                    target
                         .iter()
                         .zip(points)
-                        .map(|(t, p)| (tip.position + tip.rotation * t - p).norm())
+                        .map(|(t, p)| (tip.position + tip.rotation * t - p).component_mul(&w1).norm())
                         .sum::<f64>()
                         / 3.0
                 }
                 Observation::Distance { distance, .. } => {
-                    w1 * ((tip.position - chain.tip_with_motions(&motions.b).position).norm() - distance)
+                    w1.x * ((tip.position - chain.tip_with_motions(&motions.b).position).norm() - distance)
                         .abs()
                 }
             };

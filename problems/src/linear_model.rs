@@ -203,6 +203,13 @@ impl<'a> RobotLinearModel<'a> {
                 got: x0.len(),
             });
         }
+        if problem.weights().is_anisotropic() {
+            return Err(ProblemError::Evaluation(
+                "the thesis's linear model weighs positions and rotations by w1, w2 alone: it cannot use per-axis σ; \
+                 use lm or another back end"
+                    .into(),
+            ));
+        }
         if layout.has_compliance() || problem.robot().is_compliant() {
             return Err(ProblemError::Evaluation(
                 "the thesis's linear method (pseudo-inverse, ch. 4) is geometric: it cannot identify joint \

@@ -65,9 +65,14 @@ fn problem(kind: MeasurementKind, with_base: bool) -> CalibrationProblem {
     };
     let sim = simulate(&robot, None, &spec).unwrap();
     let layout = ParameterLayout::new(robot.modules.len(), with_base, &[]).unwrap();
-    let weights = Weights {
-        position: 1.3,
-        orientation: 0.7,
+    // Per-axis weights (docs/statistics.md) where the kind takes them.
+    let weights = match kind {
+        MeasurementKind::Distance => Weights::new(1.3, 0.7),
+        _ => Weights {
+            position_axes: Vector3::new(1.0, 2.5, 0.4),
+            orientation_axes: Vector3::new(0.6, 1.0, 1.7),
+            ..Weights::new(1.3, 0.7)
+        },
     };
     CalibrationProblem::new(robot, layout, sim.data, weights).unwrap()
 }

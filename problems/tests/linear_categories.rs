@@ -274,10 +274,7 @@ fn three_point_data_give_the_pose_of_eq_3_53() {
 fn error_mapping_matrix_is_the_derivative_of_the_compensation() {
     let mut errors = builtin::table_6_3_errors();
     errors.modules[1][4] = 0.0;
-    let weights = Weights {
-        position: 2.0,
-        orientation: 0.5,
-    };
+    let weights = Weights::new(2.0, 0.5);
     for (robot, categories) in [(builtin::mrr1(), [1, 3]), (mrr1_inside_eq_4_22(), [2, 4])] {
         let fixed = ["m2.dr".to_string()];
         let (problem, _) = case_with(

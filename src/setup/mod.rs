@@ -77,6 +77,8 @@ pub struct SetupRecord {
     /// The robust loss the fit minimises, with its scale; `None`: least squares.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub loss: Option<ScaledLoss>,
+    /// The residual's weights as used: w₁, w₂, the per-axis factors, and σ when given.
+    pub weights: WeightSpec,
     /// The cross-validation that chose the model (`--model auto`).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub cross_validation: Option<select::CrossValidation>,
@@ -261,6 +263,7 @@ pub fn prepare_problem(
         ..SetupRecord::default()
     };
     let weights = checked_weights(&spec.weights)?;
+    setup.weights = weights;
     let converted = converted_data(data, &robot, spec.three_point, &mut setup)?;
     let free = free_parameters(&robot, spec).map_err(CliError::Usage)?;
     setup.notes.extend(free.notes.iter().cloned());
@@ -298,8 +301,9 @@ pub fn prepare_problem(
         free.layout,
         converted,
         Weights {
-            position: weights.position,
-            orientation: weights.orientation,
+            position_axes: weights.position_axes.into(),
+            orientation_axes: weights.orientation_axes.into(),
+            ..Weights::new(weights.position, weights.orientation)
         },
     )
     .map_err(CliError::Usage)?

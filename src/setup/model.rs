@@ -119,6 +119,11 @@ pub struct WeightSpec {
     pub sigma_position: Option<f64>,
     /// σ of a measured rotation (rad), when the weights came from `--sigma-rot`.
     pub sigma_rotation: Option<f64>,
+    /// Per-axis factors of w₁ (x, y, z of the measurement frame; ones unless
+    /// `--sigma-pos` gave three values: σ̄/σₓ, σ̄/σ_y, σ̄/σ_z with σ̄ their geometric mean).
+    pub position_axes: [f64; 3],
+    /// Per-axis factors of w₂ (likewise from three `--sigma-rot` values).
+    pub orientation_axes: [f64; 3],
 }
 
 impl Default for WeightSpec {
@@ -129,6 +134,8 @@ impl Default for WeightSpec {
             orientation: 1.0,
             sigma_position: None,
             sigma_rotation: None,
+            position_axes: [1.0; 3],
+            orientation_axes: [1.0; 3],
         }
     }
 }
