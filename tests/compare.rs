@@ -7,7 +7,7 @@
 
 mod common;
 
-use common::{files_in, mrrcal, stderr};
+use common::{assert_bad_input, files_in, mrrcal, stderr};
 use std::path::Path;
 use std::process::{Command, Output};
 
@@ -378,20 +378,32 @@ fn bad_solver_specs_and_options_are_refused_before_any_work() {
 }
 
 mod library {
-    use mrrcal::compare::study::{builtin_study, Source, Study};
+    use mrrcal::compare::study::{SimulationDesign, Source, Study};
     use mrrcal::compare::trial::{errors_between, instances, start_point};
     use mrrcal::setup::{ModelSpec, Unseen};
     use mrrcal_problems::accuracy::accuracy;
     use mrrcal_problems::builtin;
+    use mrrcal_problems::measurement::MeasurementKind;
+    use mrrcal_problems::simulate::Noise;
     use mrrcal_solvers::problem::{Matrix, Vector};
 
     fn study(trials: usize) -> Study {
-        let b = builtin_study("mrr1").unwrap();
         Study {
-            name: b.name.into(),
-            description: b.description.into(),
-            robot: b.robot,
-            source: Source::Simulated(b.design),
+            name: "mrr1".into(),
+            case: String::new(),
+            description: String::new(),
+            robot: builtin::mrr1(),
+            source: Source::Simulated(SimulationDesign {
+                kind: MeasurementKind::Pose,
+                poses: 50,
+                validation_poses: 50,
+                error_sigma: 0.003,
+                noise: Noise {
+                    position: 1e-5,
+                    rotation: 1e-5,
+                },
+                base_errors: false,
+            }),
             model: ModelSpec {
                 unseen: Unseen::Free,
                 ..ModelSpec::default()
@@ -529,4 +541,183 @@ fn history_csv_holds_every_run_history() {
     let plain = tempfile::tempdir().unwrap();
     compare(plain.path(), "h", &args[..args.len() - 1]);
     assert!(!plain.path().join("h-history.csv").exists());
+}
+
+/// The shipped study file of `name` (`studies/NAME.toml`).
+fn shipped_study(name: &str) -> String {
+    format!("{}/studies/{name}.toml", env!("CARGO_MANIFEST_DIR"))
+}
+
+/// `--problem NAME` is the shipped `studies/NAME.toml`: the same runs byte for byte,
+/// the same report but for the command in the run card.
+#[test]
+fn a_builtin_study_is_its_shipped_study_file() {
+    let (a, b) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
+    let common = [
+        "--trials",
+        "2",
+        "--solvers",
+        "lm,qp,linear:category=1",
+        "--no-timing",
+    ];
+    let study = shipped_study("mrr1-hard");
+    let mut args = vec!["--problem", "mrr1-hard"];
+    args.extend_from_slice(&common);
+    compare(a.path(), "r", &args);
+    let mut args = vec!["--study", study.as_str()];
+    args.extend_from_slice(&common);
+    compare(b.path(), "r", &args);
+    assert_eq!(files_in(a.path()), files_in(b.path()));
+    for name in files_in(a.path()) {
+        let (x, y) = (
+            std::fs::read_to_string(a.path().join(&name)).unwrap(),
+            std::fs::read_to_string(b.path().join(&name)).unwrap(),
+        );
+        if name.ends_with(".md") {
+            let differing: Vec<(&str, &str)> = x.lines().zip(y.lines()).filter(|(l, m)| l != m).collect();
+            assert_eq!(differing.len(), 1, "{differing:?}");
+            assert!(differing[0].0.contains("--problem mrr1-hard") && differing[0].1.contains("--study "));
+        } else {
+            assert!(x == y, "{name} differs");
+        }
+    }
+}
+
+/// A two-robot × two-kind grid: one report per case and an index; each case's runs
+/// are those of the same case run as a study of its own (the built-in
+/// `mrr1-position`), byte for byte; robot paths are relative to the study file.
+#[test]
+fn a_grid_study_runs_every_case_as_its_own_study() {
+    let dir = tempfile::tempdir().unwrap();
+    let urdf = format!("{}/tests/data/ur5_like.urdf", env!("CARGO_MANIFEST_DIR"));
+    std::fs::create_dir(dir.path().join("robots")).unwrap();
+    std::fs::copy(urdf, dir.path().join("robots/ur5.urdf")).unwrap();
+    std::fs::write(
+        dir.path().join("grid.toml"),
+        r#"name = "grid"
+description = "two robots, two kinds"
+robots = ["mrr1", { urdf = "robots/ur5.urdf", base = "base_link", tip = "tool0" }]
+kinds = ["pose", "position"]
+poses = [50]
+error-sigma = [0.003]
+noise = [1e-5]
+trials = 2
+solvers = ["lm", "qp"]
+"#,
+    )
+    .unwrap();
+    let out = tempfile::tempdir().unwrap();
+    let study = dir.path().join("grid.toml");
+    compare(
+        out.path(),
+        "g",
+        &["--study", study.to_str().unwrap(), "--no-timing"],
+    );
+    let names = files_in(out.path());
+    for case in ["mrr1-pose", "mrr1-position", "ur5-pose", "ur5-position"] {
+        for file in ["md", "runs.csv", "convergence.svg", "ecdf.svg"] {
+            let sep = if file == "md" { "." } else { "-" };
+            let name = format!("g-{case}{sep}{file}");
+            assert!(names.contains(&name), "{name} in {names:?}");
+        }
+    }
+    let index = std::fs::read_to_string(out.path().join("g.md")).unwrap();
+    assert!(
+        index.contains("| grid-ur5-position | [g-ur5-position.md](g-ur5-position.md) |"),
+        "{index}"
+    );
+    let case = std::fs::read_to_string(out.path().join("g-ur5-pose.md")).unwrap();
+    assert!(case.starts_with("# Solver comparison: grid-ur5-pose"), "{case}");
+    let alone = tempfile::tempdir().unwrap();
+    compare(
+        alone.path(),
+        "p",
+        &[
+            "--problem",
+            "mrr1-position",
+            "--trials",
+            "2",
+            "--solvers",
+            "lm,qp",
+            "--no-timing",
+        ],
+    );
+    assert!(
+        std::fs::read(out.path().join("g-mrr1-position-runs.csv")).unwrap()
+            == std::fs::read(alone.path().join("p-runs.csv")).unwrap(),
+        "the grid's case is the study of its own"
+    );
+}
+
+#[test]
+fn bad_study_files_name_the_file_line_and_key() {
+    let dir = tempfile::tempdir().unwrap();
+    let good = "name = \"s\"\nrobots = [\"mrr1\"]\nkinds = [\"pose\"]\nposes = [10]\nerror-sigma = [0.003]\nnoise = [1e-5]\nsolvers = [\"lm\"]\n";
+    let cases: Vec<(String, Vec<&str>)> = vec![
+        (
+            good.replace("kinds = [\"pose\"]", "kinds = [\"pose\", \"laser\"]"),
+            vec!["line 3", "kinds", "'laser'"],
+        ),
+        (
+            good.replace("poses = [10]", "poses = [0]"),
+            vec!["line 4", "poses", "0 is not in [1,"],
+        ),
+        (
+            good.replace("noise = [1e-5]", "noise = [-1e-5]"),
+            vec!["line 6", "noise", ">= 0"],
+        ),
+        (
+            good.replace("noise = [1e-5]", "noise = [[1e-5, 2e-5, 3e-5]]"),
+            vec!["line 6", "noise"],
+        ),
+        (
+            good.replace("solvers = [\"lm\"]", "solvers = [\"lm\", \"lm:ftol=x\"]"),
+            vec!["line 7", "solvers", "ftol"],
+        ),
+        (
+            good.replace("solvers = [\"lm\"]", "solvers = [\"newton\"]"),
+            vec!["line 7", "solvers", "newton"],
+        ),
+        (
+            format!("{good}trails = 3\n"),
+            vec!["line 8", "unknown field `trails`"],
+        ),
+        (format!("{good}trials = 0\n"), vec!["line 8", "trials"]),
+        (
+            format!("{good}[options.lm]\nftol = \"many\"\n"),
+            vec!["line 8", "options", "ftol"],
+        ),
+        (
+            format!("{good}[model]\nunseen = \"maybe\"\n"),
+            vec!["line 8", "model", "maybe"],
+        ),
+        (
+            good.replace(
+                "robots = [\"mrr1\"]",
+                "robots = [{ urdf = \"a.urdf\", tipp = \"x\" }]",
+            ),
+            vec!["line 2", "robots", "tipp"],
+        ),
+        (
+            good.replace("robots = [\"mrr1\"]", "robots = []"),
+            vec!["line 2", "robots", "at least one"],
+        ),
+        (good.replace("name = \"s\"\n", ""), vec!["missing field `name`"]),
+        (
+            good.replace("poses = [10]", "poses = [10"),
+            vec!["line 5", "expected `]`"],
+        ),
+    ];
+    let path = dir.path().join("s.toml");
+    let file = path.to_str().unwrap();
+    for (text, needles) in cases {
+        std::fs::write(&path, &text).unwrap();
+        let out = dir.path().join("r.md");
+        let o = mrrcal(&["compare", "--study", file, "--out", out.to_str().unwrap()]);
+        let mut needles = needles.clone();
+        needles.push("s.toml");
+        assert_bad_input(&o, &needles);
+        assert_eq!(stderr(&o).lines().count(), 1, "{}", stderr(&o));
+        assert_eq!(files_in(dir.path()), ["s.toml"], "nothing written for {text}");
+    }
 }

@@ -71,7 +71,10 @@ fn calibrate_and_compare_make_the_same_problem() {
     };
     let from_calibrate = prepare(&inputs, &calibrate.model.spec(Defaults::MEASURED).unwrap()).unwrap();
     // What `compare` prepares.
-    let study = mrrcal::commands::compare::resolve_study(&compare).unwrap();
+    let study = mrrcal::commands::compare::resolve_plan(&compare)
+        .unwrap()
+        .studies
+        .remove(0);
     let Source::Files(files) = &study.source else {
         panic!("a user-file study")
     };

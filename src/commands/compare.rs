@@ -12,13 +12,12 @@ use crate::args::{ColumnArgs, Defaults, ModelArgs, RobotArgs};
 use crate::calibration_run::VERSION;
 use crate::commands::{count_in, non_negative, parse_numbers, MAX_POSES, MAX_THREADS, MAX_TRIALS};
 use crate::compare::metrics::{Outcome, SuccessRule};
-use crate::compare::solvers::resolve;
-use crate::compare::study::{
-    builtin_study, default_bounds, FileInstance, SimulationDesign, Source, Study, BUILTIN_STUDIES,
-    DEFAULT_SOLVERS,
-};
+use crate::compare::solvers::{parse_spec, resolve};
+use crate::compare::study::{default_bounds, FileInstance, SimulationDesign, Source, Study, DEFAULT_SOLVERS};
+use crate::compare::study_file::{self, StudyDefinition};
 use crate::compare::{run_study, trial, Comparison};
 use crate::error::CliError;
+use crate::inputs::read_text;
 use crate::output::Outputs;
 use crate::report::{Report, RunCard};
 use crate::setup::{prepare, Inputs, Knowledge, RobotSource};
@@ -33,9 +32,14 @@ use std::time::Instant;
 /// Arguments of `compare`.
 #[derive(Args, Debug)]
 pub struct CompareArgs {
-    /// Built-in study: mrr1, mrr1-position, mrr1-hard, mrr1-reconfigured, arm6.
-    #[arg(long, conflicts_with_all = ["robot", "urdf", "data", "validation", "truth"])]
+    /// Built-in study: mrr1, mrr1-position, mrr1-hard, mrr1-reconfigured, arm6 (the
+    /// study files studies/NAME.toml, compiled in).
+    #[arg(long, conflicts_with_all = ["study", "robot", "urdf", "data", "validation", "truth"])]
     pub problem: Option<String>,
+    /// Study file (TOML, docs/compare.md): robots × kinds × poses × error σ × noise,
+    /// trials, seed, solvers, options, model. Command-line options override it.
+    #[arg(long, value_name = "FILE", conflicts_with_all = ["robot", "urdf", "data", "validation", "truth"])]
+    pub study: Option<String>,
     /// The robot of a user instance (with --data).
     #[command(flatten)]
     pub robot: RobotArgs,
@@ -55,12 +59,13 @@ pub struct CompareArgs {
     /// Option for every entry of a back end, SOLVER.NAME=VALUE (repeatable), e.g. ga.generations=30.
     #[arg(long = "opt", value_name = "SOLVER.NAME=VALUE")]
     pub options: Vec<String>,
-    /// Trials (seeded instances); default 20 for studies, 1 for user files.
+    /// Trials (seeded instances); default: the study's (20), 1 for user files.
     #[arg(long)]
     pub trials: Option<usize>,
-    /// Master seed: trial seeds, start perturbations and solver seeds derive from it.
-    #[arg(long, default_value_t = 1)]
-    pub seed: u64,
+    /// Master seed: trial seeds, start perturbations and solver seeds derive from it
+    /// (default: the study's, 1 for user files).
+    #[arg(long)]
+    pub seed: Option<u64>,
     /// Worker threads (default: all cores). The numbers do not depend on it.
     #[arg(long)]
     pub threads: Option<usize>,
@@ -99,9 +104,44 @@ pub struct CompareArgs {
     pub model: ModelArgs,
 }
 
-/// The study of the command line, every option validated (no file is read before
-/// the solver entries are known to be valid).
-pub fn resolve_study(args: &CompareArgs) -> Result<Study, CliError> {
+/// What `compare` runs: the cases of a study (one [`Study`] each), or the one
+/// instance of user files.
+#[derive(Debug, Clone)]
+pub struct Plan {
+    /// The study's name.
+    pub name: String,
+    /// What the study is for.
+    pub description: String,
+    /// One study per case, in the study file's order.
+    pub studies: Vec<Study>,
+    /// Whether the reports also write every run's history.
+    pub history: bool,
+}
+
+/// The plan of the command line, every option validated.
+pub fn resolve_plan(args: &CompareArgs) -> Result<Plan, CliError> {
+    let definition = definition(args)?;
+    let studies = resolve_studies(args, definition.as_ref())?;
+    let (name, description, history) = match definition {
+        Some(d) => (d.name, d.description, d.history || args.history),
+        None => (
+            studies[0].name.clone(),
+            studies[0].description.clone(),
+            args.history,
+        ),
+    };
+    Ok(Plan {
+        name,
+        description,
+        studies,
+        history,
+    })
+}
+
+/// The studies of the command line (one per case of a study file, one for user
+/// files), every option validated (no data file is read before the solver entries are
+/// known to be valid).
+fn resolve_studies(args: &CompareArgs, definition: Option<&StudyDefinition>) -> Result<Vec<Study>, CliError> {
     let noise_pos = args
         .noise_pos
         .map(|v| non_negative(v, "--noise-pos"))
@@ -144,47 +184,11 @@ pub fn resolve_study(args: &CompareArgs) -> Result<Study, CliError> {
         })
         .transpose()?;
     let solver_list = |default: &[String]| args.solvers.clone().unwrap_or_else(|| default.to_vec());
-    match (&args.problem, &args.data) {
-        (Some(name), _) => {
-            let builtin = builtin_study(name).ok_or_else(|| {
-                CliError::Usage(format!(
-                    "--problem: unknown study '{name}' (built-in: {})",
-                    BUILTIN_STUDIES.join(", ")
-                ))
-            })?;
-            let mut design: SimulationDesign = builtin.design.clone();
-            design.kind = kind.unwrap_or(design.kind);
-            design.poses = args.poses.unwrap_or(design.poses);
-            design.noise.position = noise_pos.unwrap_or(design.noise.position);
-            design.noise.rotation = noise_rot.unwrap_or(design.noise.rotation);
-            design.error_sigma = error_sigma.unwrap_or(design.error_sigma);
-            // Built-in studies leave the unseen parameters free (lm steps in the visible
-            // directions) unless --unseen says otherwise.
-            let model = args.model.spec(Defaults::STUDY)?;
-            design.base_errors = model.frame == Knowledge::Unknown;
-            let start_perturbation = levels.unwrap_or(builtin.start_perturbation);
-            let widest = start_perturbation
-                .iter()
-                .copied()
-                .fold(design.error_sigma, f64::max);
-            let solvers = resolve(
-                &solver_list(&builtin.solvers),
-                &args.options,
-                &default_bounds(widest),
-            )?;
-            Ok(Study {
-                name: builtin.name.to_string(),
-                description: builtin.description.to_string(),
-                robot: builtin.robot,
-                source: Source::Simulated(design),
-                model,
-                trials: args.trials.unwrap_or(20),
-                seed: args.seed,
-                start_perturbation,
-                solvers,
-            })
-        }
-        (None, Some(data)) => {
+    if let Some(definition) = definition {
+        return cases(args, definition, kind, noise_pos, noise_rot, error_sigma, levels);
+    }
+    match &args.data {
+        Some(data) => {
             for (given, flag) in [
                 (args.kind.is_some(), "--kind"),
                 (args.poses.is_some(), "--poses"),
@@ -214,8 +218,9 @@ pub fn resolve_study(args: &CompareArgs) -> Result<Study, CliError> {
                 .as_deref()
                 .map(|t| RobotSource::Named(t.to_string()).load())
                 .transpose()?;
-            Ok(Study {
+            Ok(vec![Study {
                 name: "files".into(),
+                case: String::new(),
                 description: format!("user data `{data}` on robot `{}`", source.describe()),
                 robot: prepared.nominal.clone(),
                 source: Source::Files(Box::new(FileInstance {
@@ -228,15 +233,146 @@ pub fn resolve_study(args: &CompareArgs) -> Result<Study, CliError> {
                 })),
                 model,
                 trials: args.trials.unwrap_or(1),
-                seed: args.seed,
+                seed: args.seed.unwrap_or(1),
                 start_perturbation: levels.unwrap_or_else(|| vec![0.0]),
                 solvers,
-            })
+            }])
         }
-        (None, None) => Err(CliError::Usage(
-            "give a built-in study (--problem NAME) or user files (--robot R --data D.csv)".into(),
+        None => Err(CliError::Usage(
+            "give a study (--study FILE or --problem NAME) or user files (--robot R --data D.csv)".into(),
         )),
     }
+}
+
+/// The study definition of `--study FILE` or `--problem NAME`, if either was given.
+fn definition(args: &CompareArgs) -> Result<Option<StudyDefinition>, CliError> {
+    if let Some(file) = &args.study {
+        let text = read_text(file)?;
+        let dir = Path::new(file).parent().unwrap_or(Path::new(""));
+        return Ok(Some(study_file::parse(&text, file, dir)?));
+    }
+    let Some(name) = &args.problem else {
+        return Ok(None);
+    };
+    let text = study_file::builtin_text(name).ok_or_else(|| {
+        CliError::Usage(format!(
+            "--problem: unknown study '{name}' (built-in: {})",
+            study_file::builtin_names().join(", ")
+        ))
+    })?;
+    Ok(Some(study_file::parse(
+        text,
+        &format!("studies/{name}.toml"),
+        Path::new(""),
+    )?))
+}
+
+/// The model flags of the command line over the study file's: a flag given on the
+/// command line wins.
+fn merged_model(cli: &ModelArgs, file: &ModelArgs) -> ModelArgs {
+    let pick = |c: &Vec<String>, f: &Vec<String>| if c.is_empty() { f.clone() } else { c.clone() };
+    ModelArgs {
+        model: cli.model.clone().or_else(|| file.model.clone()),
+        frame: cli.frame.clone().or_else(|| file.frame.clone()),
+        base_errors: cli.base_errors || file.base_errors,
+        tool: cli.tool.clone().or_else(|| file.tool.clone()),
+        fix: pick(&cli.fix, &file.fix),
+        free: pick(&cli.free, &file.free),
+        w1: cli.w1.or(file.w1),
+        w2: cli.w2.or(file.w2),
+        sigma_pos: cli.sigma_pos.clone().or_else(|| file.sigma_pos.clone()),
+        sigma_rot: cli.sigma_rot.clone().or_else(|| file.sigma_rot.clone()),
+        unseen: cli.unseen.clone().or_else(|| file.unseen.clone()),
+        auto_fix: cli.auto_fix || file.auto_fix,
+        three_point: cli.three_point.clone().or_else(|| file.three_point.clone()),
+        loss: cli.loss.clone().or_else(|| file.loss.clone()),
+        loss_scale: cli.loss_scale.or(file.loss_scale),
+    }
+}
+
+/// The cases of study `def` (robots outermost, as [`StudyDefinition::cases`]), each a
+/// [`Study`], with the command line's overrides: an override replaces its axis by
+/// its one value.
+fn cases(
+    args: &CompareArgs,
+    def: &StudyDefinition,
+    kind: Option<MeasurementKind>,
+    noise_pos: Option<f64>,
+    noise_rot: Option<f64>,
+    error_sigma: Option<f64>,
+    levels: Option<Vec<f64>>,
+) -> Result<Vec<Study>, CliError> {
+    let mut def = def.clone();
+    if let Some(kind) = kind {
+        def.kinds = vec![kind];
+    }
+    if let Some(poses) = args.poses {
+        def.poses = vec![poses];
+    }
+    if let Some(sigma) = error_sigma {
+        def.error_sigma = vec![sigma];
+    }
+    for noise in &mut def.noise {
+        noise.position = noise_pos.unwrap_or(noise.position);
+        noise.rotation = noise_rot.unwrap_or(noise.rotation);
+    }
+    def.noise.dedup();
+    let start_perturbation = levels.unwrap_or_else(|| def.start_perturbation.clone());
+    // Built-in studies leave the unseen parameters free (lm steps in the visible
+    // directions) unless the model says otherwise.
+    let model = merged_model(&args.model, &def.model).spec(Defaults::STUDY)?;
+    let solver_list = args.solvers.clone().unwrap_or_else(|| def.solvers.clone());
+    // The file's options for back ends that --solvers left out do not apply.
+    let backends: Vec<String> = solver_list
+        .iter()
+        .map(|spec| parse_spec(spec).map(|(name, _)| name))
+        .collect::<Result<_, _>>()?;
+    let options: Vec<String> = def
+        .options
+        .iter()
+        .filter(|o| backends.iter().any(|b| o.starts_with(&format!("{b}."))))
+        .chain(&args.options)
+        .cloned()
+        .collect();
+    let mut robots = Vec::with_capacity(def.robots.len());
+    for r in &def.robots {
+        robots.push(r.source.load()?);
+    }
+    def.cases()
+        .into_iter()
+        .map(|case| {
+            let design = SimulationDesign {
+                kind: def.kinds[case.kind],
+                poses: def.poses[case.poses],
+                validation_poses: def.validation_poses,
+                error_sigma: def.error_sigma[case.error_sigma],
+                noise: def.noise[case.noise],
+                base_errors: model.frame == Knowledge::Unknown,
+            };
+            let widest = start_perturbation
+                .iter()
+                .copied()
+                .fold(design.error_sigma, f64::max);
+            let solvers = resolve(&solver_list, &options, &default_bounds(widest))?;
+            let label = def.case_label(&case);
+            Ok(Study {
+                name: if label.is_empty() {
+                    def.name.clone()
+                } else {
+                    format!("{}-{label}", def.name)
+                },
+                case: label,
+                description: def.description.clone(),
+                robot: robots[case.robot].clone(),
+                source: Source::Simulated(design),
+                model: model.clone(),
+                trials: args.trials.unwrap_or(def.trials),
+                seed: args.seed.unwrap_or(def.seed),
+                start_perturbation: start_perturbation.clone(),
+                solvers,
+            })
+        })
+        .collect()
 }
 
 /// The CPU model named in /proc/cpuinfo ("unknown" elsewhere).
@@ -258,6 +394,7 @@ fn reproduce_command(args: &CompareArgs) -> String {
     let m = &args.model;
     let mut flags: Vec<(&str, Option<String>)> = vec![
         ("problem", args.problem.clone()),
+        ("study", args.study.clone()),
         ("robot", args.robot.robot.clone()),
         ("urdf", args.robot.urdf.clone()),
         ("base", args.robot.base.clone()),
@@ -270,7 +407,7 @@ fn reproduce_command(args: &CompareArgs) -> String {
     flags.extend(args.options.iter().map(|o| ("opt", Some(o.clone()))));
     flags.extend([
         ("trials", args.trials.map(|t| t.to_string())),
-        ("seed", (args.seed != 1).then(|| args.seed.to_string())),
+        ("seed", args.seed.map(|s| s.to_string())),
         ("start-perturbation", args.start_perturbation.clone()),
         ("kind", args.kind.clone()),
         ("poses", args.poses.map(|p| p.to_string())),
@@ -439,24 +576,146 @@ pub fn run_card(
     })
 }
 
+/// The report of one case and the files beside it, added to `outputs`: `out` and
+/// `STEM-*` in `dir`. `machine` is (threads, seconds) with timing. Returns the names of
+/// the files beside the report.
+#[allow(clippy::too_many_arguments)]
+pub fn write_case(
+    outputs: &mut Outputs,
+    args: &CompareArgs,
+    study: &Study,
+    instances: &[trial::Instance],
+    comparison: &Comparison,
+    machine: Option<(usize, f64)>,
+    out: &Path,
+    history: bool,
+) -> Result<Vec<String>, CliError> {
+    let stem = file_stem(out)?;
+    let noise = study.noise();
+    let identifiability = identifiability_of(
+        &instances[0].problem,
+        noise.position,
+        noise.rotation,
+        Some(&instances[0].validation),
+    )
+    .to_markdown();
+    let card = run_card(study, instances, args, machine)?;
+    let report = Report {
+        card: &card,
+        comparison,
+        identifiability: Some(&identifiability),
+        timing: machine.is_some(),
+        stem: &stem,
+        history,
+    };
+    outputs.add(out, report.markdown());
+    let side = report.side_files().map_err(CliError::Output)?;
+    let names: Vec<String> = side.iter().map(|(n, _)| n.clone()).collect();
+    let dir = report_dir(out);
+    for (name, contents) in side {
+        outputs.add(dir.join(name), contents);
+    }
+    Ok(names)
+}
+
+/// The file-name stem of report `out` (`mrr1` for `reports/mrr1.md`).
+fn file_stem(out: &Path) -> Result<String, CliError> {
+    out.file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .ok_or_else(|| CliError::Output(format!("--out {}: not a file path", out.display())))
+}
+
+/// Where the report of case `study` of a plan goes: `out` itself for a one-case plan,
+/// else `STEM-CASE.md` beside it (`out` then holds the index of the cases).
+pub fn case_report_path(out: &Path, plan: &Plan, study: &Study) -> Result<PathBuf, CliError> {
+    if plan.studies.len() == 1 {
+        return Ok(out.to_path_buf());
+    }
+    Ok(report_dir(out).join(format!("{}-{}.md", file_stem(out)?, study.case)))
+}
+
+/// Write the reports of every case of `plan` (and the index of a several-case plan)
+/// and print the console summary; `results` are each case's instances, comparison
+/// and run seconds, in plan order.
+pub fn write_reports(
+    mut outputs: Outputs,
+    args: &CompareArgs,
+    plan: &Plan,
+    results: &[(Vec<trial::Instance>, Comparison, f64)],
+    threads: usize,
+) -> Result<(), CliError> {
+    let mut written = Vec::new();
+    let mut index = Vec::new();
+    for (study, (instances, comparison, seconds)) in plan.studies.iter().zip(results) {
+        let out = case_report_path(&args.out, plan, study)?;
+        let machine = (!args.no_timing).then_some((threads, *seconds));
+        let names = write_case(
+            &mut outputs,
+            args,
+            study,
+            instances,
+            comparison,
+            machine,
+            &out,
+            plan.history,
+        )?;
+        written.push((out.clone(), names, comparison.runs.len(), *seconds));
+        let file = out
+            .file_name()
+            .map_or_else(String::new, |f| f.to_string_lossy().into_owned());
+        index.push((study.name.clone(), file, comparison));
+    }
+    if plan.studies.len() > 1 {
+        outputs.add(
+            &args.out,
+            crate::report::markdown::study_index(
+                &plan.name,
+                &plan.description,
+                &index,
+                &reproduce_command(args),
+            ),
+        );
+    }
+    outputs.commit()?;
+    for ((study, (_, comparison, _)), (out, names, runs, seconds)) in
+        plan.studies.iter().zip(results).zip(written)
+    {
+        if plan.studies.len() > 1 {
+            crate::outln!("{}:", study.name);
+        }
+        crate::out!("{}", console_summary(comparison));
+        crate::outln!(
+            "wrote {} and {} in {}/ ({runs} runs, {seconds:.1} s)",
+            out.display(),
+            names.join(", "),
+            report_dir(&out).display(),
+        );
+    }
+    if plan.studies.len() > 1 {
+        crate::outln!("wrote {} (the index of the cases)", args.out.display());
+    }
+    Ok(())
+}
+
+/// The thread count of `--threads` (default: all cores).
+fn thread_count(args: &CompareArgs) -> Result<usize, CliError> {
+    match args.threads {
+        Some(n) => count_in(n, "--threads", 1, MAX_THREADS),
+        None => Ok(std::thread::available_parallelism().map_or(1, |n| n.get())),
+    }
+}
+
 /// Run the comparison and write the report and the files beside it.
 pub fn run(args: &CompareArgs) -> Result<(), CliError> {
-    let study = resolve_study(args)?;
-    let threads = match args.threads {
-        Some(n) => count_in(n, "--threads", 1, MAX_THREADS)?,
-        None => std::thread::available_parallelism().map_or(1, |n| n.get()),
-    };
-    let stem = args
-        .out
-        .file_stem()
-        .map(|s| s.to_string_lossy().into_owned())
-        .ok_or_else(|| CliError::Output(format!("--out {}: not a file path", args.out.display())))?;
-    let dir = report_dir(&args.out);
+    let plan = resolve_plan(args)?;
+    let threads = thread_count(args)?;
+    file_stem(&args.out)?;
     // Inputs and the report are declared before the study runs, so that a report over
     // an input, or a directory that cannot be written, is refused before any work
     // (the directory is made when missing).
     let mut outputs = Outputs::new();
     for input in [
+        &args.study,
         &args.robot.robot,
         &args.robot.urdf,
         &args.data,
@@ -474,57 +733,25 @@ pub fn run(args: &CompareArgs) -> Result<(), CliError> {
         .num_threads(threads)
         .build()
         .map_err(|e| CliError::Usage(format!("--threads {threads}: {e}")))?;
-    let started = Instant::now();
-    let (instances, comparison) = pool.install(|| -> Result<_, CliError> {
-        let instances = trial::instances(&study)?;
-        let jobs = study.start_perturbation.len() * instances.len() * study.solvers.len();
-        let bar = ProgressBar::new(jobs as u64);
-        if let Ok(style) = ProgressStyle::with_template("{bar:40} {pos}/{len} runs  {elapsed} (eta {eta})") {
-            bar.set_style(style);
+    let results = pool.install(|| -> Result<Vec<_>, CliError> {
+        let mut results = Vec::with_capacity(plan.studies.len());
+        for study in &plan.studies {
+            let started = Instant::now();
+            let instances = trial::instances(study)?;
+            let jobs = study.start_perturbation.len() * instances.len() * study.solvers.len();
+            let bar = ProgressBar::new(jobs as u64);
+            if let Ok(style) =
+                ProgressStyle::with_template("{bar:40} {pos}/{len} runs  {elapsed} (eta {eta})")
+            {
+                bar.set_style(style);
+            }
+            let comparison = run_study(study, &instances, SuccessRule::default(), &|| bar.inc(1));
+            bar.finish_and_clear();
+            results.push((instances, comparison, started.elapsed().as_secs_f64()));
         }
-        let comparison = run_study(&study, &instances, SuccessRule::default(), &|| bar.inc(1));
-        bar.finish_and_clear();
-        Ok((instances, comparison))
+        Ok(results)
     })?;
-    let seconds = started.elapsed().as_secs_f64();
-    let noise = study.noise();
-    let identifiability = identifiability_of(
-        &instances[0].problem,
-        noise.position,
-        noise.rotation,
-        Some(&instances[0].validation),
-    )
-    .to_markdown();
-    let card = run_card(
-        &study,
-        &instances,
-        args,
-        (!args.no_timing).then_some((threads, seconds)),
-    )?;
-    let report = Report {
-        card: &card,
-        comparison: &comparison,
-        identifiability: Some(&identifiability),
-        timing: !args.no_timing,
-        stem: &stem,
-        history: args.history,
-    };
-    outputs.add(&args.out, report.markdown());
-    let side = report.side_files().map_err(CliError::Output)?;
-    let names: Vec<String> = side.iter().map(|(n, _)| n.clone()).collect();
-    for (name, contents) in side {
-        outputs.add(dir.join(name), contents);
-    }
-    outputs.commit()?;
-    crate::out!("{}", console_summary(&comparison));
-    crate::outln!(
-        "wrote {} and {} in {}/ ({} runs, {seconds:.1} s)",
-        args.out.display(),
-        names.join(", "),
-        dir.display(),
-        comparison.runs.len()
-    );
-    Ok(())
+    write_reports(outputs, args, &plan, &results, threads)
 }
 
 /// One line per level and solver: successes and aRT.

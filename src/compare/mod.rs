@@ -17,6 +17,7 @@ pub mod aggregate;
 pub mod metrics;
 pub mod solvers;
 pub mod study;
+pub mod study_file;
 pub mod trial;
 
 use aggregate::{convergence_band, first_hit, Band, Ecdf, Trace, GAP_TARGETS};
@@ -121,27 +122,42 @@ impl Comparison {
     }
 }
 
-/// Run every (level, trial, solver) job of `study` on `instances` in parallel on the
-/// current rayon pool, calling `progress` after each job, and judge the runs.
-pub fn run_study(
+/// One run of a study: start level, trial and solver entry (indices).
+pub type Job = (usize, usize, usize);
+
+/// Every (level, trial, solver) job of `study` on `trials` instances, levels
+/// outermost, solvers innermost: the order of [`Comparison::runs`].
+pub fn jobs(study: &study::Study, trials: usize) -> Vec<Job> {
+    (0..study.start_perturbation.len())
+        .flat_map(|l| (0..trials).flat_map(move |t| (0..study.solvers.len()).map(move |s| (l, t, s))))
+        .collect()
+}
+
+/// Run `jobs` of `study` on `instances` in parallel on the current rayon pool, calling
+/// `progress` after each job; the runs are in job order and not yet judged.
+pub fn run_jobs(
     study: &study::Study,
     instances: &[trial::Instance],
-    rule: SuccessRule,
+    jobs: &[Job],
     progress: &(dyn Fn() + Sync),
-) -> Comparison {
-    let jobs: Vec<(usize, usize, usize)> = (0..study.start_perturbation.len())
-        .flat_map(|l| {
-            (0..instances.len()).flat_map(move |t| (0..study.solvers.len()).map(move |s| (l, t, s)))
-        })
-        .collect();
-    let mut runs: Vec<RunResult> = jobs
-        .par_iter()
+) -> Vec<RunResult> {
+    jobs.par_iter()
         .map(|&(level, t, solver)| {
             let run = trial::run_one(study, &instances[t], level, solver);
             progress();
             run
         })
-        .collect();
+        .collect()
+}
+
+/// The comparison of every run of `study` (all its jobs, in [`jobs`] order): the
+/// references of the instances and every run judged by `rule`.
+pub fn assemble(
+    study: &study::Study,
+    instances: &[trial::Instance],
+    mut runs: Vec<RunResult>,
+    rule: SuccessRule,
+) -> Comparison {
     let references = trial::references(instances, &runs);
     trial::judge(&mut runs, &references, &rule);
     Comparison {
@@ -152,4 +168,15 @@ pub fn run_study(
         rule,
         runs,
     }
+}
+
+/// Run every job of `study` on `instances` (see [`run_jobs`]) and judge the runs.
+pub fn run_study(
+    study: &study::Study,
+    instances: &[trial::Instance],
+    rule: SuccessRule,
+    progress: &(dyn Fn() + Sync),
+) -> Comparison {
+    let runs = run_jobs(study, instances, &jobs(study, instances.len()), progress);
+    assemble(study, instances, runs, rule)
 }

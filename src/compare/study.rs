@@ -2,10 +2,11 @@
 //! measurement kind × trials, and the solvers compared on them.
 //!
 //! # Built-in studies (`--problem NAME`)
-//! Every built-in study simulates each trial with
-//! [`mrrcal_problems::simulate::simulate`] (thesis §6: true errors N(0, σ²) on all 6n
-//! module parameters, joint values uniform within the limits, Gaussian noise on what
-//! is measured) and holds out 50 validation poses.
+//! The built-in studies are the study files `studies/NAME.toml` of the repository
+//! ([`crate::compare::study_file`]), compiled in. Every simulated case draws each
+//! trial with [`mrrcal_problems::simulate::simulate`] (thesis §6: true errors
+//! N(0, σ²) on all 6n module parameters, joint values uniform within the limits,
+//! Gaussian noise on what is measured) and holds out `validation-poses` poses (50).
 //!
 //! | study | robot | kind | poses | σ of the errors | noise (m, rad) | solvers |
 //! |---|---|---|---|---|---|---|
@@ -51,17 +52,10 @@
 
 use crate::compare::solvers::{DefaultOption, SolverSpec};
 use crate::setup::{ModelSpec, Prepared};
-use mrrcal_problems::builtin;
 use mrrcal_problems::measurement::MeasurementKind;
 use mrrcal_problems::robot::Robot;
 use mrrcal_problems::simulate::Noise;
 use mrrcal_solvers::bounds::THESIS_BOUND;
-
-/// Names of the built-in studies.
-pub const BUILTIN_STUDIES: &[&str] = &["mrr1", "mrr1-position", "mrr1-hard", "mrr1-reconfigured", "arm6"];
-
-/// Validation poses of every built-in study's trials.
-pub const VALIDATION_POSES: usize = 50;
 
 /// Back ends in the default `--solvers` list.
 pub const DEFAULT_SOLVERS: &[&str] = &["linear", "lm", "nelder-mead", "ga", "ga-lm", "qp", "pso", "cmaes"];
@@ -108,6 +102,9 @@ pub enum Source {
 pub struct Study {
     /// Study name (`mrr1`, or `files` for user files).
     pub name: String,
+    /// The case of a study file with several (`ur5-position`: the value of every
+    /// axis with more than one value); empty for a one-case study.
+    pub case: String,
     /// One sentence on what the study is for.
     pub description: String,
     /// The nominal robot (the model being corrected).
@@ -134,89 +131,6 @@ impl Study {
             Source::Files(f) => f.noise,
         }
     }
-}
-
-/// A built-in study's definition, before command-line overrides.
-#[derive(Debug, Clone)]
-pub struct BuiltinStudy {
-    /// Name.
-    pub name: &'static str,
-    /// What it is for.
-    pub description: &'static str,
-    /// Nominal robot.
-    pub robot: Robot,
-    /// Instance design.
-    pub design: SimulationDesign,
-    /// Default solver specs.
-    pub solvers: Vec<String>,
-    /// Default start-perturbation levels.
-    pub start_perturbation: Vec<f64>,
-}
-
-/// The built-in study `name`.
-pub fn builtin_study(name: &str) -> Option<BuiltinStudy> {
-    let design = |kind, poses, error_sigma, noise: f64| SimulationDesign {
-        kind,
-        poses,
-        validation_poses: VALIDATION_POSES,
-        error_sigma,
-        // The rotation noise is used by pose data only (and kept for a --kind override).
-        noise: Noise {
-            position: noise,
-            rotation: noise,
-        },
-        base_errors: false,
-    };
-    let all: Vec<String> = DEFAULT_SOLVERS.iter().map(|s| s.to_string()).collect();
-    let study = |name, description, robot, design| BuiltinStudy {
-        name,
-        description,
-        robot,
-        design,
-        solvers: all.clone(),
-        start_perturbation: vec![0.0],
-    };
-    Some(match name {
-        "mrr1" => study(
-            "mrr1",
-            "MRR-1 with the thesis's error level (σ = 0.003), full-pose measurements from a good tracker",
-            builtin::mrr1(),
-            design(MeasurementKind::Pose, 50, 0.003, 1e-5),
-        ),
-        "mrr1-position" => study(
-            "mrr1-position",
-            "MRR-1, position-only measurements (partial-pose calibration, thesis §4.1.2)",
-            builtin::mrr1(),
-            design(MeasurementKind::Position, 50, 0.003, 1e-5),
-        ),
-        "mrr1-hard" => BuiltinStudy {
-            solvers: ["linear:category=1", "linear:category=2", "linear:category=3", "linear:category=4"]
-                .iter()
-                .map(|s| s.to_string())
-                .chain(DEFAULT_SOLVERS.iter().filter(|s| **s != "linear").map(|s| s.to_string()))
-                .collect(),
-            start_perturbation: vec![0.0, 0.03],
-            ..study(
-                "mrr1-hard",
-                "MRR-1 with errors ten times the thesis's, 8 poses, noise 1e-4, joint ranges across the PRY quadrant limits",
-                builtin::mrr1(),
-                design(MeasurementKind::Pose, 8, 0.03, 1e-4),
-            )
-        },
-        "mrr1-reconfigured" => study(
-            "mrr1-reconfigured",
-            "MRR-1 reassembled as in Fig. 7.2(b) (path matrix Eq. 7.4), full pose",
-            builtin::mrr1_reconfigured(),
-            design(MeasurementKind::Pose, 50, 0.003, 1e-5),
-        ),
-        "arm6" => study(
-            "arm6",
-            "a six-joint industrial-size arm, 36 error parameters, full pose",
-            builtin::arm6(),
-            design(MeasurementKind::Pose, 50, 0.003, 1e-5),
-        ),
-        _ => return None,
-    })
 }
 
 /// The study's default options for the bounded back ends: ±max(5·`scale`, 0.005),
@@ -274,12 +188,7 @@ mod tests {
     }
 
     #[test]
-    fn every_builtin_study_is_defined() {
-        for name in BUILTIN_STUDIES {
-            let s = builtin_study(name).unwrap();
-            assert_eq!(s.name, *name);
-        }
-        assert!(builtin_study("nope").is_none());
+    fn default_bounds_cover_five_sigma() {
         let bounds = default_bounds(0.003);
         assert!(bounds
             .iter()

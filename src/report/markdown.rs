@@ -502,3 +502,41 @@ pub fn render(report: &Report, files: &ReportFiles) -> String {
     );
     out
 }
+
+/// The index of a study with several cases: per case its report and, per solver,
+/// the successes at the nominal (first) start level. `cases` are (case name, report
+/// file name, comparison), in the study's order; `reproduce` is the command.
+pub fn study_index(
+    title: &str,
+    description: &str,
+    cases: &[(String, String, &Comparison)],
+    reproduce: &str,
+) -> String {
+    let mut out = String::new();
+    let _ = writeln!(out, "# Solver comparison: {title}\n");
+    if !description.is_empty() {
+        let _ = writeln!(out, "{description}\n");
+    }
+    let _ = writeln!(out, "Reproduce: `{reproduce}`\n");
+    let Some((_, _, first)) = cases.first() else {
+        return out;
+    };
+    let _ = writeln!(
+        out,
+        "## Cases\n\nSuccesses per solver at the first start level ({}), out of the runs.\n",
+        level_title(first.levels[0])
+    );
+    let labels: Vec<String> = first.solvers.iter().map(|s| format!("`{}`", s.label)).collect();
+    let _ = writeln!(out, "| case | report | {} |", labels.join(" | "));
+    let _ = writeln!(out, "| --- | --- |{}", " --- |".repeat(labels.len()));
+    for (name, file, c) in cases {
+        let cells: Vec<String> = (0..c.solvers.len())
+            .map(|s| {
+                let summary = c.summary(0, s);
+                format!("{}/{}", summary.successes, summary.runs)
+            })
+            .collect();
+        let _ = writeln!(out, "| {name} | [{file}]({file}) | {} |", cells.join(" | "));
+    }
+    out
+}
