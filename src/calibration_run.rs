@@ -162,6 +162,18 @@ pub fn calibrate_measured(
             registry::run(solver, options, &robust, x0, seed)?
         }
     };
+    Ok(measured_run(problem, record, x0, measured, validation))
+}
+
+/// The calibration run of `record` on `problem` from `x0`: the accuracy before and
+/// after on the identification data `measured` and on `validation`.
+pub fn measured_run(
+    problem: &CalibrationProblem,
+    record: RunRecord,
+    x0: &Vector,
+    measured: &Dataset,
+    validation: Option<&Dataset>,
+) -> CalibrationRun {
     let x = Vector::from_column_slice(&record.parameters);
     let before_robot = problem.corrected_robot(x0);
     let after_robot = problem.corrected_robot(&x);
@@ -170,7 +182,7 @@ pub fn calibrate_measured(
         after: accuracy(&after_robot, d),
     };
     let failed = !record.is_usable();
-    Ok(CalibrationRun {
+    CalibrationRun {
         setup: None,
         data: measure(measured),
         validation: validation.map(measure),
@@ -178,7 +190,7 @@ pub fn calibrate_measured(
         uncertainty: None,
         record,
         failed,
-    })
+    }
 }
 
 /// The calibrated robot of a run: corrections applied to body/pry (and the base, when

@@ -33,6 +33,8 @@ pub enum Command {
     Evaluate(commands::evaluate::EvaluateArgs),
     /// Compare solvers on identical datasets and write a Markdown report with plots.
     Compare(commands::compare::CompareArgs),
+    /// Merge the shard files of `compare --shard` into the study's report.
+    Report(commands::report::ReportArgs),
     /// List the solvers with their options and defaults.
     Solvers(commands::solvers::SolversArgs),
     /// Print a robot (built-in, TOML or URDF chain) as robot TOML.
@@ -128,6 +130,7 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
         Command::Design(args) => commands::design::run(&args),
         Command::Evaluate(args) => commands::evaluate::run(&args),
         Command::Compare(args) => commands::compare::run(&args),
+        Command::Report(args) => commands::report::run(&args),
         Command::Solvers(args) => commands::solvers::run(&args),
         Command::Show(args) => commands::show::run(&args),
         Command::ImportUrdf(args) => commands::urdf::import(&args),

@@ -721,3 +721,93 @@ fn bad_study_files_name_the_file_line_and_key() {
         assert_eq!(files_in(dir.path()), ["s.toml"], "nothing written for {text}");
     }
 }
+
+/// Shards run as separate processes at the same time and merged by `report` give the
+/// unsharded files byte for byte (two cases, two start levels, a stochastic back end
+/// and a refusing one); a missing or repeated shard is refused.
+#[test]
+fn sharded_runs_merge_into_the_unsharded_report() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(
+        dir.path().join("s.toml"),
+        r#"name = "sharded"
+robots = ["mrr1"]
+kinds = ["pose", "position"]
+poses = [8]
+error-sigma = [0.03]
+noise = [1e-4]
+trials = 2
+start-perturbation = [0.0, 0.03]
+solvers = ["lm", "linear:category=1", "ga", "nelder-mead", "qp:lower=-0.001:upper=0.001"]
+
+[options.ga]
+generations = 15
+"#,
+    )
+    .unwrap();
+    let study = dir.path().join("s.toml");
+    let study = study.to_str().unwrap();
+    let (whole, merged, shards) = (
+        tempfile::tempdir().unwrap(),
+        tempfile::tempdir().unwrap(),
+        tempfile::tempdir().unwrap(),
+    );
+    compare(whole.path(), "r", &["--study", study, "--no-timing"]);
+    let children: Vec<_> = (1..=3)
+        .map(|k| {
+            Command::new(env!("CARGO_BIN_EXE_mrrcal"))
+                .args(["compare", "--study", study, "--shard", &format!("{k}/3")])
+                .args(["--out-runs", &format!("shard-{k}.csv"), "--threads", "1"])
+                .current_dir(shards.path())
+                .spawn()
+                .unwrap()
+        })
+        .collect();
+    for mut child in children {
+        assert!(child.wait().unwrap().success());
+    }
+    let pattern = shards.path().join("shard-*.csv");
+    let report = |extra: &[&str]| {
+        let mut args = vec!["report", "--study", study, "--no-timing", "--out", "r.md"];
+        args.extend_from_slice(extra);
+        Command::new(env!("CARGO_BIN_EXE_mrrcal"))
+            .args(&args)
+            .current_dir(merged.path())
+            .output()
+            .unwrap()
+    };
+    let o = report(&["--runs", pattern.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let names = files_in(whole.path());
+    assert!(names.len() > 10, "{names:?}");
+    let refused = runs(&whole.path().join("r-position-runs.csv"));
+    assert!(
+        refused.iter().any(|r| r["outcome"] == "error"),
+        "qp refuses the perturbed starts"
+    );
+    assert_eq!(files_in(merged.path()), names);
+    for n in &names {
+        assert!(
+            std::fs::read(whole.path().join(n)).unwrap() == std::fs::read(merged.path().join(n)).unwrap(),
+            "{n} differs between the unsharded and the merged report"
+        );
+    }
+    let one = shards.path().join("shard-1.csv");
+    let two = shards.path().join("shard-2.csv");
+    let (one, two) = (one.to_str().unwrap(), two.to_str().unwrap());
+    assert_bad_input(
+        &report(&["--runs", &format!("{one},{two}")]),
+        &["a shard is missing"],
+    );
+    let copy = shards.path().join("again.csv");
+    std::fs::copy(one, &copy).unwrap();
+    assert_bad_input(
+        &report(&[
+            "--runs",
+            pattern.to_str().unwrap(),
+            "--runs",
+            copy.to_str().unwrap(),
+        ]),
+        &["line 2", "the same run as"],
+    );
+}

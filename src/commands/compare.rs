@@ -12,10 +12,11 @@ use crate::args::{ColumnArgs, Defaults, ModelArgs, RobotArgs};
 use crate::calibration_run::VERSION;
 use crate::commands::{count_in, non_negative, parse_numbers, MAX_POSES, MAX_THREADS, MAX_TRIALS};
 use crate::compare::metrics::{Outcome, SuccessRule};
+use crate::compare::shard::{self, Shard};
 use crate::compare::solvers::{parse_spec, resolve};
 use crate::compare::study::{default_bounds, FileInstance, SimulationDesign, Source, Study, DEFAULT_SOLVERS};
 use crate::compare::study_file::{self, StudyDefinition};
-use crate::compare::{run_study, trial, Comparison};
+use crate::compare::{jobs, run_jobs, run_study, trial, Comparison, Job};
 use crate::error::CliError;
 use crate::inputs::read_text;
 use crate::output::Outputs;
@@ -94,8 +95,15 @@ pub struct CompareArgs {
     #[arg(long)]
     pub history: bool,
     /// The Markdown report to write; plots and CSV go beside it.
-    #[arg(long)]
-    pub out: PathBuf,
+    #[arg(long, required_unless_present = "shard")]
+    pub out: Option<PathBuf>,
+    /// Run only shard K of N of the study's jobs (K/N, e.g. 3/16) and write them to
+    /// --out-runs, for `mrrcal report --runs` to merge (docs/compare.md).
+    #[arg(long, value_name = "K/N", requires = "out_runs", conflicts_with = "out")]
+    pub shard: Option<String>,
+    /// The shard file of --shard (CSV, one run per row).
+    #[arg(long, value_name = "FILE", requires = "shard")]
+    pub out_runs: Option<PathBuf>,
     /// How the measurement files are read.
     #[command(flatten)]
     pub columns: ColumnArgs,
@@ -428,7 +436,7 @@ fn reproduce_command(args: &CompareArgs) -> String {
         ("auto-fix", m.auto_fix.then(String::new)),
         ("three-point", m.three_point.clone()),
         ("history", args.history.then(String::new)),
-        ("out", Some(args.out.display().to_string())),
+        ("out", args.out.as_ref().map(|o| o.display().to_string())),
     ]);
     let mut out = "mrrcal compare".to_string();
     for (name, value) in flags {
@@ -644,10 +652,11 @@ pub fn write_reports(
     results: &[(Vec<trial::Instance>, Comparison, f64)],
     threads: usize,
 ) -> Result<(), CliError> {
+    let report = report_path(args)?;
     let mut written = Vec::new();
     let mut index = Vec::new();
     for (study, (instances, comparison, seconds)) in plan.studies.iter().zip(results) {
-        let out = case_report_path(&args.out, plan, study)?;
+        let out = case_report_path(report, plan, study)?;
         let machine = (!args.no_timing).then_some((threads, *seconds));
         let names = write_case(
             &mut outputs,
@@ -667,7 +676,7 @@ pub fn write_reports(
     }
     if plan.studies.len() > 1 {
         outputs.add(
-            &args.out,
+            report,
             crate::report::markdown::study_index(
                 &plan.name,
                 &plan.description,
@@ -692,7 +701,7 @@ pub fn write_reports(
         );
     }
     if plan.studies.len() > 1 {
-        crate::outln!("wrote {} (the index of the cases)", args.out.display());
+        crate::outln!("wrote {} (the index of the cases)", report.display());
     }
     Ok(())
 }
@@ -705,15 +714,15 @@ fn thread_count(args: &CompareArgs) -> Result<usize, CliError> {
     }
 }
 
-/// Run the comparison and write the report and the files beside it.
-pub fn run(args: &CompareArgs) -> Result<(), CliError> {
-    let plan = resolve_plan(args)?;
-    let threads = thread_count(args)?;
-    file_stem(&args.out)?;
-    // Inputs and the report are declared before the study runs, so that a report over
-    // an input, or a directory that cannot be written, is refused before any work
-    // (the directory is made when missing).
-    let mut outputs = Outputs::new();
+/// `--out` (required unless `--shard`, which clap checks).
+fn report_path(args: &CompareArgs) -> Result<&Path, CliError> {
+    args.out
+        .as_deref()
+        .ok_or_else(|| CliError::Usage("give the report: --out FILE.md".into()))
+}
+
+/// The inputs of the command line, declared to `outputs` (no output may overwrite one).
+pub fn declare_inputs(outputs: &mut Outputs, args: &CompareArgs) {
     for input in [
         &args.study,
         &args.robot.robot,
@@ -727,24 +736,52 @@ pub fn run(args: &CompareArgs) -> Result<(), CliError> {
     {
         outputs.input(input);
     }
-    outputs.output(&args.out);
+}
+
+/// A progress bar of `jobs` runs on stderr.
+fn progress_bar(jobs: usize) -> ProgressBar {
+    let bar = ProgressBar::new(jobs as u64);
+    if let Ok(style) = ProgressStyle::with_template("{bar:40} {pos}/{len} runs  {elapsed} (eta {eta})") {
+        bar.set_style(style);
+    }
+    bar
+}
+
+/// Run the comparison and write the report and the files beside it (with `--shard`,
+/// the shard's runs only).
+pub fn run(args: &CompareArgs) -> Result<(), CliError> {
+    let plan = resolve_plan(args)?;
+    let threads = thread_count(args)?;
+    let shard = args.shard.as_deref().map(Shard::parse).transpose()?;
+    // Inputs and the outputs are declared before the study runs, so that a report over
+    // an input, or a directory that cannot be written, is refused before any work
+    // (the directory is made when missing).
+    let mut outputs = Outputs::new();
+    declare_inputs(&mut outputs, args);
+    match (&shard, &args.out_runs) {
+        (Some(_), Some(runs)) => {
+            outputs.output(runs);
+        }
+        _ => {
+            let out = report_path(args)?;
+            file_stem(out)?;
+            outputs.output(out);
+        }
+    }
     outputs.check()?;
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()
         .map_err(|e| CliError::Usage(format!("--threads {threads}: {e}")))?;
+    if let (Some(shard), Some(file)) = (shard, &args.out_runs) {
+        return pool.install(|| run_shard(outputs, &plan, shard, file));
+    }
     let results = pool.install(|| -> Result<Vec<_>, CliError> {
         let mut results = Vec::with_capacity(plan.studies.len());
         for study in &plan.studies {
             let started = Instant::now();
             let instances = trial::instances(study)?;
-            let jobs = study.start_perturbation.len() * instances.len() * study.solvers.len();
-            let bar = ProgressBar::new(jobs as u64);
-            if let Ok(style) =
-                ProgressStyle::with_template("{bar:40} {pos}/{len} runs  {elapsed} (eta {eta})")
-            {
-                bar.set_style(style);
-            }
+            let bar = progress_bar(jobs(study, instances.len()).len());
             let comparison = run_study(study, &instances, SuccessRule::default(), &|| bar.inc(1));
             bar.finish_and_clear();
             results.push((instances, comparison, started.elapsed().as_secs_f64()));
@@ -752,6 +789,55 @@ pub fn run(args: &CompareArgs) -> Result<(), CliError> {
         Ok(results)
     })?;
     write_reports(outputs, args, &plan, &results, threads)
+}
+
+/// Run shard `shard` of `plan`'s jobs ([`crate::compare::shard`]) and write them to `file`.
+fn run_shard(mut outputs: Outputs, plan: &Plan, shard: Shard, file: &Path) -> Result<(), CliError> {
+    let started = Instant::now();
+    let mut numbered = 0;
+    let mut cases = Vec::with_capacity(plan.studies.len());
+    for study in &plan.studies {
+        let instances = trial::instances(study)?;
+        let all = jobs(study, instances.len());
+        let mine: Vec<Job> = all
+            .iter()
+            .enumerate()
+            .filter(|(j, _)| shard.takes(numbered + j))
+            .map(|(_, job)| *job)
+            .collect();
+        numbered += all.len();
+        cases.push((instances, mine));
+    }
+    let bar = progress_bar(cases.iter().map(|(_, mine)| mine.len()).sum());
+    let mut rows = Vec::new();
+    for (case, (study, (instances, mine))) in plan.studies.iter().zip(&cases).enumerate() {
+        for run in run_jobs(study, instances, mine, &|| bar.inc(1)) {
+            let label = study.solvers[run.solver].label.clone();
+            rows.push((case, run, label));
+        }
+    }
+    bar.finish_and_clear();
+    let table: Vec<_> = rows
+        .iter()
+        .map(|(case, r, label)| {
+            let solved = match (&r.run, &r.error) {
+                (Some(run), _) => Ok(&run.record),
+                (None, e) => Err(e.as_deref().unwrap_or("")),
+            };
+            (*case, r.level, r.trial, r.solver, label.as_str(), solved)
+        })
+        .collect();
+    outputs.add(file, shard::write(&table).map_err(CliError::Output)?);
+    outputs.commit()?;
+    crate::outln!(
+        "wrote {} (shard {}/{}: {} of {numbered} runs, {:.1} s)",
+        file.display(),
+        shard.index,
+        shard.count,
+        rows.len(),
+        started.elapsed().as_secs_f64()
+    );
+    Ok(())
 }
 
 /// One line per level and solver: successes and aRT.

@@ -6,6 +6,7 @@ pub mod compare;
 pub mod design;
 pub mod evaluate;
 pub mod fk;
+pub mod report;
 pub mod show;
 pub mod simulate;
 pub mod solvers;

@@ -15,6 +15,7 @@
 
 pub mod aggregate;
 pub mod metrics;
+pub mod shard;
 pub mod solvers;
 pub mod study;
 pub mod study_file;

@@ -2,7 +2,7 @@
 //! errors, identification and validation poses), every solver from the same start
 //! with the same seed, and the measures of each run.
 
-use crate::calibration_run::calibrate_measured;
+use crate::calibration_run::{calibrate_measured, measured_run, CalibrationRun};
 use crate::compare::metrics::{ParameterError, Reference, ReferenceSource, RunResult, SuccessRule};
 use crate::compare::study::{derive_seed, Source, Study};
 use crate::error::CliError;
@@ -15,6 +15,7 @@ use mrrcal_problems::robot::Robot;
 use mrrcal_problems::simulate::{simulate, SimulationSpec};
 use mrrcal_solvers::identifiability::{row_space_projector, DEFAULT_RANK_TOLERANCE};
 use mrrcal_solvers::problem::{half_squared_norm, Jacobian, Matrix, Residuals, ScaledLoss, Vector};
+use mrrcal_solvers::record::RunRecord;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
@@ -255,23 +256,26 @@ pub fn solver_seed(seed: u64) -> u64 {
     derive_seed(seed, SOLVER_STREAM)
 }
 
+/// The start of solver entry runs at level `level` of `study` on `instance`.
+fn start_of(study: &Study, instance: &Instance, level: usize) -> Vector {
+    start_point(
+        instance.seed,
+        instance.problem.num_params(),
+        study.start_perturbation[level],
+    )
+}
+
 /// Run solver entry `solver` of `study` on `instance` from start level `level`.
 /// A back end that refuses the instance at run time gives a run without a record
 /// (outcome `error`); every other outcome is set by [`judge`].
 pub fn run_one(study: &Study, instance: &Instance, level: usize, solver: usize) -> RunResult {
     let spec = &study.solvers[solver];
-    let x0 = start_point(
-        instance.seed,
-        instance.problem.num_params(),
-        study.start_perturbation[level],
-    );
-    let seed = solver_seed(instance.seed);
     let result = calibrate_measured(
         &instance.problem,
         &spec.solver,
         &spec.options,
-        &x0,
-        seed,
+        &start_of(study, instance, level),
+        solver_seed(instance.seed),
         &instance.measured,
         Some(&instance.validation),
         instance.loss,
@@ -280,6 +284,42 @@ pub fn run_one(study: &Study, instance: &Instance, level: usize, solver: usize) 
         Ok(run) => (Some(run), None),
         Err(e) => (None, Some(e.to_string())),
     };
+    result_of(instance, level, solver, run, error)
+}
+
+/// The run of solver entry `solver` at level `level` on `instance` rebuilt from what
+/// the back end returned, its record or its refusal (a run read back from a shard
+/// file): the same [`RunResult`] as [`run_one`]'s.
+pub fn rebuild(
+    study: &Study,
+    instance: &Instance,
+    level: usize,
+    solver: usize,
+    solved: Result<RunRecord, String>,
+) -> RunResult {
+    let (run, error) = match solved {
+        Ok(record) => (
+            Some(measured_run(
+                &instance.problem,
+                record,
+                &start_of(study, instance, level),
+                &instance.measured,
+                Some(&instance.validation),
+            )),
+            None,
+        ),
+        Err(e) => (None, Some(e)),
+    };
+    result_of(instance, level, solver, run, error)
+}
+
+fn result_of(
+    instance: &Instance,
+    level: usize,
+    solver: usize,
+    run: Option<CalibrationRun>,
+    error: Option<String>,
+) -> RunResult {
     let parameter_error = match (&instance.truth, &run) {
         (Some(truth), Some(run)) => Some(truth.parameter_error(
             &instance.problem,
@@ -291,7 +331,7 @@ pub fn run_one(study: &Study, instance: &Instance, level: usize, solver: usize) 
         level,
         trial: instance.trial,
         solver,
-        solver_seed: seed,
+        solver_seed: solver_seed(instance.seed),
         run,
         error,
         parameter_error,
