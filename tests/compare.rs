@@ -143,7 +143,7 @@ fn mrr1_report_has_every_section_and_lm_qp_ga_lm_succeed() {
         "### Solver options as used",
         "## Summary: nominal start",
         "truth (oracle)",
-        "![Cost against residual evaluations](mrr1-convergence.svg)",
+        "![Cost against effort](mrr1-convergence.svg)",
         "![Runtime ECDF](mrr1-ecdf.svg)",
         "## Identifiability (trial 0)",
         "[mrr1-runs.csv](mrr1-runs.csv)",
@@ -177,7 +177,9 @@ fn mrr1_report_has_every_section_and_lm_qp_ga_lm_succeed() {
         assert!(after <= 1.5 * oracle, "{r:?}");
     }
     let svg = std::fs::read_to_string(dir.path().join("mrr1-convergence.svg")).unwrap();
-    assert!(svg.starts_with("<svg") && svg.contains("residual evaluations") && svg.contains("\nga-lm\n"));
+    assert!(
+        svg.starts_with("<svg") && svg.contains("effort: residual evaluations") && svg.contains("\nga-lm\n")
+    );
 }
 
 #[test]
@@ -253,6 +255,16 @@ fn user_files_with_and_without_truth() {
     assert!(rows.iter().all(|r| !r["parameter_error"].is_empty()));
     let md = std::fs::read_to_string(dir.path().join("known.md")).unwrap();
     assert!(md.contains("truth (oracle)") && md.contains("`qp:lower=-0.05:upper=0.05`"));
+    // Titled by the dataset; one trial: every cell is the run's value, no [x, x] range.
+    assert!(md.starts_with(&format!("# Solver comparison: {data}\n")), "{md}");
+    assert!(
+        md.contains("1 run per solver: every column is its value."),
+        "{md}"
+    );
+    let lm = md.lines().find(|l| l.starts_with("| `lm` | 1/1 |")).unwrap();
+    assert!(!lm.contains('['), "{lm}");
+    let value = rows[0]["validation_rms_position_after"].parse::<f64>().unwrap();
+    assert!(lm.contains(&format!("| {value:.2e} |")), "{lm} has {value:.2e}");
 
     let mut without: Vec<&str> = base.to_vec();
     without.extend(solvers);

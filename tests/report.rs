@@ -356,9 +356,10 @@ fn markdown_report_matches_its_snapshot() {
     let md = report.markdown();
     // Hand-checked facts the snapshot must contain.
     let ga_row = md.lines().find(|l| l.starts_with("| `ga` | 1/2 |")).unwrap();
-    // aRT = (5000 + 5000) / 1; medians of (5000, 5000) evals and (0.25, 0.25) s.
+    // aRT = (5000 + 5000) / 1 (no Jacobians: effort = evals); medians of (5000, 5000)
+    // effort and evals and (0.25, 0.25) s.
     assert!(
-        ga_row.starts_with("| `ga` | 1/2 | 10000 | 5000 | 0 | 250.0 ms |"),
+        ga_row.starts_with("| `ga` | 1/2 | 10000 | 5000 | 5000 | 0 | 250.0 ms |"),
         "{ga_row}"
     );
     // Validation RMS position median of (1.2e-5, 3e-4) is 1.56e-4; p10 = 1.2e-5 + 0.1·2.88e-4.
@@ -368,22 +369,26 @@ fn markdown_report_matches_its_snapshot() {
         .lines()
         .find(|l| l.starts_with("| `qp:upper=0.01` | 1/2 |"))
         .unwrap();
-    // The refused run counts as +∞ in the medians and has no evaluations.
+    // The refused run counts as +∞ in the medians and has no evaluations. The other
+    // made 3 residual and 3 Jacobian evaluations of n = 2 parameters: effort 3 + 2·3 = 9,
+    // aRT 9 / 1, median effort of (9, 0) 4.5.
     assert!(
-        qp_row.starts_with("| `qp:upper=0.01` | 1/2 | 3 | 1.5 | 1.5 |"),
+        qp_row.starts_with("| `qp:upper=0.01` | 1/2 | 9 | 4.5 | 1.5 | 1.5 |"),
         "{qp_row}"
     );
-    assert!(qp_row.contains("∞ [") && qp_row.contains("error 1"), "{qp_row}");
+    // Median, 10 % and 90 % quantiles of (1.1e-5, ∞) are all ∞: printed once.
+    assert!(
+        qp_row.contains("| ∞ | ∞ |") && qp_row.contains("error 1"),
+        "{qp_row}"
+    );
     // Targets: trial 0 reaches 1e-1 at 50 evaluations and 1e-2…1e-6 at 500; trial 1
     // (cost 0.2 at 50, 1e-4 at 5000) reaches 1e-1…1e-4 at 5000 only; 1e-7 and 1e-8 need
     // trial 0's final 1e-8 at 5000. Medians of (50, 5000) = 2525, of (500, 5000) = 2750.
     let targets = "| `ga` | 2/2, 2525 | 2/2, 2750 | 2/2, 2750 | 2/2, 2750 | 1/2, 500 | 1/2, 500 | 1/2, 5000 | 1/2, 5000 |";
     assert!(md.contains(targets), "{md}");
-    // Iterations 3 and 2 (history lengths): median 2.5, p10 = 2 + 0.1·1.
-    assert!(
-        md.contains("| `ga` | 2.5 [2.1, 2.9] | 5000 [5000, 5000] |"),
-        "{md}"
-    );
+    // Iterations 3 and 2 (history lengths): median 2.5, p10 = 2 + 0.1·1; evaluations
+    // 5000 in both runs, printed once.
+    assert!(md.contains("| `ga` | 2.5 [2.1, 2.9] | 5000 | 0 |"), "{md}");
     assert!(
         md.contains("\n### Identifiability\n"),
         "embedded headings are demoted"
@@ -442,7 +447,7 @@ fn plots_are_svg_with_labels() {
         assert!(svg.starts_with("<svg") && svg.trim_end().ends_with("</svg>"));
         // plotters writes each text on a line of its own.
         for label in [
-            "\nresidual evaluations\n",
+            "\neffort: residual evaluations, a Jacobian as n\n",
             "\nga\n",
             "\nqp:upper=0.01\n",
             "\nfixture: nominal start",

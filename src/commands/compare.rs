@@ -227,7 +227,8 @@ fn resolve_studies(args: &CompareArgs, definition: Option<&StudyDefinition>) -> 
                 .map(|t| RobotSource::Named(t.to_string()).load())
                 .transpose()?;
             Ok(vec![Study {
-                name: "files".into(),
+                // The report is titled by the dataset.
+                name: data.clone(),
                 case: String::new(),
                 description: format!("user data `{data}` on robot `{}`", source.describe()),
                 robot: prepared.nominal.clone(),

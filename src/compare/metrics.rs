@@ -26,7 +26,7 @@
 use crate::calibration_run::CalibrationRun;
 use crate::compare::aggregate::{average_running_time, quantiles, Quantiles};
 use mrrcal_problems::accuracy::Accuracy;
-use mrrcal_solvers::record::TerminationStatus;
+use mrrcal_solvers::record::{RunRecord, TerminationStatus};
 use std::collections::BTreeMap;
 
 /// Relative tolerance on the cost within which a run is at the instance's best fit.
@@ -207,10 +207,28 @@ pub struct RunResult {
     pub outcome: Outcome,
 }
 
+/// The effort of `residuals` residual and `jacobians` Jacobian evaluations of a
+/// problem of `n` parameters, in residual evaluations: a Jacobian counts as n, what a
+/// forward-difference Jacobian costs (one residual evaluation per column), so that
+/// derivative-based and derivative-free back ends are compared on one axis.
+pub fn effort(residuals: usize, jacobians: usize, n: usize) -> usize {
+    residuals + n * jacobians
+}
+
+/// The effort of a whole run ([`effort`]).
+pub fn record_effort(record: &RunRecord) -> usize {
+    effort(
+        record.residual_evaluations,
+        record.jacobian_evaluations,
+        record.parameters.len(),
+    )
+}
+
 impl RunResult {
-    /// Residual evaluations (0 for a run that did not start).
-    pub fn residual_evaluations(&self) -> usize {
-        self.run.as_ref().map_or(0, |r| r.record.residual_evaluations)
+    /// Effort in residual evaluations, Jacobians counted as n ([`effort`]; 0 for a run
+    /// that did not start).
+    pub fn effort(&self) -> usize {
+        self.run.as_ref().map_or(0, |r| record_effort(&r.record))
     }
 
     /// Validation RMS position error after calibration (NaN without a run).
@@ -241,8 +259,10 @@ pub struct SolverSummary {
     pub runs: usize,
     /// Successful runs.
     pub successes: usize,
-    /// aRT in residual evaluations (∞ when no success).
+    /// aRT in effort, residual evaluations with a Jacobian counted as n (∞ when no success).
     pub art: f64,
+    /// Effort ([`effort`]).
+    pub effort: Quantiles,
     /// Residual evaluations.
     pub residual_evaluations: Quantiles,
     /// Jacobian evaluations.
@@ -301,7 +321,7 @@ pub fn summarize(runs: &[&RunResult]) -> SolverSummary {
         has_orientation.then(|| of(&|r| f(r).unwrap_or(f64::NAN)))
     };
     let successes = runs.iter().filter(|r| r.outcome == Outcome::Success).count();
-    let evaluations: Vec<usize> = runs.iter().map(|r| r.residual_evaluations()).collect();
+    let evaluations: Vec<usize> = runs.iter().map(|r| r.effort()).collect();
     let parameter_error = runs.iter().any(|r| r.parameter_error.is_some()).then(|| {
         let pe = |f: &dyn Fn(&ParameterError) -> f64| {
             all_quantiles(
@@ -324,6 +344,7 @@ pub fn summarize(runs: &[&RunResult]) -> SolverSummary {
         runs: runs.len(),
         successes,
         art: average_running_time(&evaluations, successes),
+        effort: all_quantiles(evaluations.iter().map(|e| *e as f64).collect()),
         residual_evaluations: count(&|r| r.record.residual_evaluations),
         jacobian_evaluations: count(&|r| r.record.jacobian_evaluations),
         iterations: count(&|r| r.record.iterations),

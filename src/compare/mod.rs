@@ -58,16 +58,23 @@ impl Comparison {
         summarize(&self.runs_of(level, solver))
     }
 
-    /// The cost trace of a run (none for a run that did not start): the initial
-    /// cost, every recorded iterate, and the final point.
+    /// The cost trace of a run against effort ([`metrics::effort`]: residual
+    /// evaluations, a Jacobian counted as n) (none for a run that did not start): the
+    /// initial cost, every recorded iterate, and the final point.
     pub fn trace(run: &RunResult) -> Option<Trace> {
         let record = &run.run.as_ref()?.record;
+        let n = record.parameters.len();
         let mut points: Vec<(usize, f64)> = record
             .history
             .iter()
-            .map(|h| (h.residual_evaluations, h.cost))
+            .map(|h| {
+                (
+                    metrics::effort(h.residual_evaluations, h.jacobian_evaluations, n),
+                    h.cost,
+                )
+            })
             .collect();
-        points.push((record.residual_evaluations, record.final_cost));
+        points.push((metrics::record_effort(record), record.final_cost));
         Some(Trace {
             initial_cost: record.initial_cost,
             points,
@@ -112,12 +119,12 @@ impl Comparison {
         convergence_band(&traces.iter().collect::<Vec<_>>(), budgets)
     }
 
-    /// Most residual evaluations of any run at level `level`.
-    pub fn max_evaluations(&self, level: usize) -> usize {
+    /// Most effort of any run at level `level`.
+    pub fn max_effort(&self, level: usize) -> usize {
         self.runs
             .iter()
             .filter(|r| r.level == level)
-            .map(RunResult::residual_evaluations)
+            .map(RunResult::effort)
             .max()
             .unwrap_or(1)
     }

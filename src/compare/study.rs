@@ -100,7 +100,7 @@ pub enum Source {
 /// A study, resolved from `--problem` or files and the command line.
 #[derive(Debug, Clone)]
 pub struct Study {
-    /// Study name (`mrr1`, or `files` for user files).
+    /// Study name, the report's title (`mrr1`; for user files the data file).
     pub name: String,
     /// The case of a study file with several (`ur5-position`: the value of every
     /// axis with more than one value); empty for a one-case study.

@@ -22,8 +22,11 @@ pub fn sci(v: f64) -> String {
     }
 }
 
-/// `median [p10, p90]`.
+/// `median [p10, p90]`, or the one value when p10 = p90 (one run, or all alike).
 fn spread(q: &Quantiles) -> String {
+    if q.p10 == q.p90 {
+        return sci(q.median);
+    }
     format!("{} [{}, {}]", sci(q.median), sci(q.p10), sci(q.p90))
 }
 
@@ -98,7 +101,14 @@ fn columns(report: &Report, summaries: &[SolverSummary]) -> Columns {
 }
 
 fn summary_table(out: &mut String, c: &Comparison, summaries: &[SolverSummary], cols: &Columns) {
-    let mut head = vec!["solver", "success", "aRT (evals)", "evals", "Jacobians"];
+    let mut head = vec![
+        "solver",
+        "success",
+        "aRT (effort)",
+        "effort",
+        "evals",
+        "Jacobians",
+    ];
     if cols.timing {
         head.push("time");
     }
@@ -116,6 +126,7 @@ fn summary_table(out: &mut String, c: &Comparison, summaries: &[SolverSummary], 
             format!("`{}`", spec.label),
             format!("{}/{}", s.successes, s.runs),
             count(s.art.round()),
+            count(s.effort.median),
             count(s.residual_evaluations.median),
             count(s.jacobian_evaluations.median),
         ];
@@ -143,8 +154,11 @@ fn summary_table(out: &mut String, c: &Comparison, summaries: &[SolverSummary], 
     }
 }
 
-/// `median [p10, p90]` of a count.
+/// `median [p10, p90]` of a count, or the one value when p10 = p90.
 fn count_spread(q: &Quantiles) -> String {
+    if q.p10 == q.p90 {
+        return count(q.median);
+    }
     format!("{} [{}, {}]", count(q.median), count(q.p10), count(q.p90))
 }
 
@@ -404,9 +418,17 @@ pub fn render(report: &Report, files: &ReportFiles) -> String {
         let _ = writeln!(out, "\n## Summary: {}\n", level_title(*value));
         let _ = writeln!(
             out,
-            "{} runs per solver. Accuracy columns: median [10 %, 90 %] over the runs; evals, Jacobians{}: medians.\n",
-            c.trials,
-            if cols.timing { ", time" } else { "" }
+            "{}\n",
+            if c.trials == 1 {
+                "1 run per solver: every column is its value.".to_string()
+            } else {
+                format!(
+                    "{} runs per solver. Accuracy columns: median [10 %, 90 %] over the runs (one value where the \
+                     10 % and 90 % quantiles agree); effort, evals, Jacobians{}: medians.",
+                    c.trials,
+                    if cols.timing { ", time" } else { "" }
+                )
+            }
         );
         summary_table(&mut out, c, &summaries, &cols);
         let _ = writeln!(
@@ -424,11 +446,11 @@ pub fn render(report: &Report, files: &ReportFiles) -> String {
         drift_notes(&mut out, c, level);
         let _ = writeln!(
             out,
-            "\n### Convergence: {}\n\n![Cost against residual evaluations]({})\n\n\
-             Cost ½‖r‖² of the best point found so far against residual evaluations: median \
+            "\n### Convergence: {}\n\n![Cost against effort]({})\n\n\
+             Cost ½‖r‖² of the best point found so far against effort (evals + n × Jacobians): median \
              (line) and inter-quartile range (band) over the runs; the dashed line is the median \
              {} cost.\n\n![Runtime ECDF]({})\n\n\
-             Fraction of (run, target) pairs reached against residual evaluations, for the \
+             Fraction of (run, target) pairs reached against effort (evals + n × Jacobians), for the \
              targets cost − f_ref ≤ 10⁻ᵏ (cost₀ − f_ref), k = 1..{}.",
             level_title(*value),
             files.convergence[level],
@@ -442,8 +464,8 @@ pub fn render(report: &Report, files: &ReportFiles) -> String {
         );
         let _ = writeln!(
             out,
-            "\nRuns that reached each target cost − f_ref ≤ t (cost₀ − f_ref), and the median residual \
-             evaluations they took to reach it:\n"
+            "\nRuns that reached each target cost − f_ref ≤ t (cost₀ − f_ref), and the median effort \
+             they took to reach it:\n"
         );
         targets_table(&mut out, c, level);
     }
@@ -480,8 +502,11 @@ pub fn render(report: &Report, files: &ReportFiles) -> String {
            non-stationary point; `wrong-minimum` converged by the back end's own test to a point of higher \
            cost that is not a success.\n\
          - **evals**: residual evaluations, cost and merit evaluations included, counted by the framework; \
-           **Jacobians** are counted apart and not added in.\n\
-         - **aRT**: expected running time to a success (COCO): evaluations of all runs / successful runs; ∞ when \
+           **Jacobians**: Jacobian evaluations, counted apart.\n\
+         - **effort**: evals + n × Jacobians, n the number of parameters: a Jacobian costs what its \
+           forward-difference equivalent would (one residual evaluation per column), so that derivative-based \
+           and derivative-free back ends share one axis. The convergence plots and ECDFs are drawn against it.\n\
+         - **aRT**: expected running time to a success (COCO): effort of all runs / successful runs; ∞ when \
            none succeeded.\n\
          - **identifiable param. error**: ‖P(x − x_true)‖, P the projector on the row space of J at the truth: \
            only the parameter combinations the data can tell apart (mixed units, m and rad; split by group in \

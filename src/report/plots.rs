@@ -2,11 +2,11 @@
 //! as SVG `<text>` elements in the viewer's sans-serif font, laid out by plotters'
 //! built-in size estimate).
 //!
-//! - [`convergence`]: cost ½‖r‖² of the best point so far against residual
-//!   evaluations, log–log; per solver the median over runs (line) and the
+//! - [`convergence`]: cost ½‖r‖² of the best point so far against effort (residual
+//!   evaluations, a Jacobian counted as n: [`crate::compare::metrics::effort`]), log–log; per solver the median over runs (line) and the
 //!   inter-quartile band; the median reference cost dashed.
 //! - [`ecdf`]: the runtime ECDF over the relative gap targets (COCO), fraction of
-//!   (run, target) pairs reached against residual evaluations, log x.
+//!   (run, target) pairs reached against effort, log x.
 
 use crate::compare::aggregate::{log_grid, quantiles};
 use crate::compare::Comparison;
@@ -112,7 +112,7 @@ fn decade_range(values: impl IntoIterator<Item = f64>) -> (f64, f64) {
 
 /// The convergence plot of start level `level`, titled by `title`.
 pub fn convergence(c: &Comparison, level: usize, title: &str) -> Result<String, String> {
-    let max = c.max_evaluations(level).max(10);
+    let max = c.max_effort(level).max(10);
     let budgets = log_grid(max, GRID_POINTS);
     let bands: Vec<_> = (0..c.solvers.len()).map(|s| c.band(level, s, &budgets)).collect();
     let reference = quantiles(c.references.iter().map(|r| r.cost)).map(|q| q.median);
@@ -141,7 +141,7 @@ pub fn convergence(c: &Comparison, level: usize, title: &str) -> Result<String, 
             .map_err(err)?;
         chart
             .configure_mesh()
-            .x_desc("residual evaluations")
+            .x_desc("effort: residual evaluations, a Jacobian as n")
             .y_desc("cost ½‖r‖², best so far")
             .x_label_formatter(&|v| tick(*v))
             .y_label_formatter(&|v| tick(*v))
@@ -201,7 +201,7 @@ pub fn convergence(c: &Comparison, level: usize, title: &str) -> Result<String, 
 
 /// The runtime ECDF plot of start level `level`, titled by `title`.
 pub fn ecdf(c: &Comparison, level: usize, title: &str) -> Result<String, String> {
-    let max = c.max_evaluations(level).max(10);
+    let max = c.max_effort(level).max(10);
     let mut svg = String::new();
     let mut entries: Vec<(String, Mark)> = Vec::new();
     {
@@ -220,7 +220,7 @@ pub fn ecdf(c: &Comparison, level: usize, title: &str) -> Result<String, String>
             .map_err(err)?;
         chart
             .configure_mesh()
-            .x_desc("residual evaluations")
+            .x_desc("effort: residual evaluations, a Jacobian as n")
             .y_desc("fraction of (run, target) pairs reached")
             .x_label_formatter(&|v| tick(*v))
             .label_style(("sans-serif", 16))

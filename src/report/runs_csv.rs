@@ -18,6 +18,7 @@ pub const COLUMNS: &[&str] = &[
     "iterations",
     "residual_evaluations",
     "jacobian_evaluations",
+    "effort",
     "initial_cost",
     "final_cost",
     "reference_cost",
@@ -74,6 +75,9 @@ pub fn write(c: &Comparison, timing: bool) -> Result<Vec<u8>, String> {
             record.map_or(String::new(), |x| x.iterations.to_string()),
             record.map_or(String::new(), |x| x.residual_evaluations.to_string()),
             record.map_or(String::new(), |x| x.jacobian_evaluations.to_string()),
+            record.map_or(String::new(), |x| {
+                crate::compare::metrics::record_effort(x).to_string()
+            }),
             number(record.map(|x| x.initial_cost)),
             number(record.map(|x| x.final_cost)),
             number(Some(reference.cost)),
