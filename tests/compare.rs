@@ -458,6 +458,37 @@ mod library {
         assert!(variance > 0.2 && variance < 3.0, "{variance}");
     }
 
+    /// The Fisher distance is the change of the whitened residual for a small step
+    /// (finite differences of the residual function, σ = 1e-5 on every row of the
+    /// study's pose data under unit weights), and nothing along the unseen directions.
+    #[test]
+    fn fisher_parameter_error_is_the_whitened_residual_change() {
+        use mrrcal_solvers::problem::Residuals;
+        let s = study(1);
+        let list = instances(&s).unwrap();
+        let inst = &list[0];
+        let truth = inst.truth.as_ref().unwrap();
+        let n = truth.x.len();
+        let v = Vector::from_iterator(n, (0..n).map(|i| ((i * 5 + 2) % 7) as f64 - 3.0)).normalize();
+        let step = 1e-6;
+        let d = &v * step;
+        let moved = &truth.x + &d;
+        let r0 = inst.problem.residuals(&truth.x).unwrap();
+        let r1 = inst.problem.residuals(&moved).unwrap();
+        let fd = (r1 - r0).norm() / 1e-5;
+        let fisher = truth.parameter_error(&inst.problem, &moved).fisher.unwrap();
+        assert!((fisher - fd).abs() < 1e-4 * fd, "{fisher} vs {fd}");
+        let hidden = (Matrix::identity(n, n) - &truth.projector) * &d;
+        let unseen = truth
+            .parameter_error(&inst.problem, &(&truth.x + &hidden))
+            .fisher
+            .unwrap();
+        assert!(
+            hidden.norm() > 0.1 * step && unseen < 1e-6 * fd,
+            "{unseen} vs {fd}"
+        );
+    }
+
     /// The projector's row space is what the data see: a step along its null space
     /// leaves the validation accuracy at the truth's (to second order), a step in its
     /// row space of the same size spoils it; the parameter error sees only the second.

@@ -281,6 +281,7 @@ fn fixed_comparison() -> Comparison {
             total: 5e-6,
             length: 3e-6,
             angle: 4e-6,
+            fisher: None,
         }),
         run,
         outcome,

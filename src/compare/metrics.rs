@@ -184,6 +184,12 @@ pub struct ParameterError {
     pub length: f64,
     /// Angle parameters (rad).
     pub angle: f64,
+    /// The error in the metric of the Fisher information, ‖Σ^{-1/2} J (x − x_true)‖ with
+    /// J at the truth and Σ the residual noise: the Mahalanobis distance under the
+    /// Cramér–Rao covariance (JᵀΣ⁻¹J)⁺ in the identifiable subspace (directions the
+    /// data do not see weigh nothing, barely seen ones little). An efficient estimate
+    /// has E[d²] = rank. `None` when the noise is zero or unknown.
+    pub fisher: Option<f64>,
 }
 
 /// One run of one solver on one trial instance at one start level.
@@ -285,6 +291,8 @@ pub struct SolverSummary {
     pub data_orientation: Option<Quantiles>,
     /// Identifiable parameter error (when the truth is known): total, length, angle.
     pub parameter_error: Option<[Quantiles; 3]>,
+    /// Parameter error in the Fisher metric ([`ParameterError::fisher`]), when known.
+    pub fisher_error: Option<Quantiles>,
     /// Norm ‖x‖ of the identified parameters (mixed units): how far from the nominal
     /// model the solution lies, including along directions the data cannot see.
     pub parameter_norm: Quantiles,
@@ -322,6 +330,16 @@ pub fn summarize(runs: &[&RunResult]) -> SolverSummary {
     };
     let successes = runs.iter().filter(|r| r.outcome == Outcome::Success).count();
     let evaluations: Vec<usize> = runs.iter().map(|r| r.effort()).collect();
+    let fisher_error = runs
+        .iter()
+        .any(|r| r.parameter_error.is_some_and(|p| p.fisher.is_some()))
+        .then(|| {
+            all_quantiles(
+                runs.iter()
+                    .map(|r| r.parameter_error.and_then(|p| p.fisher).unwrap_or(f64::NAN))
+                    .collect(),
+            )
+        });
     let parameter_error = runs.iter().any(|r| r.parameter_error.is_some()).then(|| {
         let pe = |f: &dyn Fn(&ParameterError) -> f64| {
             all_quantiles(
@@ -360,6 +378,7 @@ pub fn summarize(runs: &[&RunResult]) -> SolverSummary {
         data_position: of(&|r| r.data.after.rms_position),
         data_orientation: orientation(&|r| r.data.after.rms_orientation),
         parameter_error,
+        fisher_error,
         parameter_norm: of(&|r| r.record.parameters.iter().map(|v| v * v).sum::<f64>().sqrt()),
         terminations,
         outcomes,

@@ -2,6 +2,7 @@
 //! errors, identification and validation poses), every solver from the same start
 //! with the same seed, and the measures of each run.
 
+use crate::analysis::row_noise;
 use crate::calibration_run::{calibrate_measured, measured_run, CalibrationRun};
 use crate::compare::metrics::{ParameterError, Reference, ReferenceSource, RunResult, SuccessRule};
 use crate::compare::study::{derive_seed, Source, Study};
@@ -12,7 +13,7 @@ use mrrcal_problems::calibration::CalibrationProblem;
 use mrrcal_problems::measurement::{Dataset, MeasurementKind};
 use mrrcal_problems::params::ModelErrors;
 use mrrcal_problems::robot::Robot;
-use mrrcal_problems::simulate::{simulate, SimulationSpec};
+use mrrcal_problems::simulate::{simulate, Noise, SimulationSpec};
 use mrrcal_solvers::identifiability::{row_space_projector, DEFAULT_RANK_TOLERANCE};
 use mrrcal_solvers::problem::{half_squared_norm, Jacobian, Matrix, Residuals, ScaledLoss, Vector};
 use mrrcal_solvers::record::RunRecord;
@@ -33,6 +34,9 @@ pub struct Truth {
     pub x: Vector,
     /// Projector on the row space of J(x_true): the identifiable directions.
     pub projector: Matrix,
+    /// The whitened Jacobian diag(σₖ⁻¹)·J(x_true), σₖ the noise of residual row k (the
+    /// square root of the Fisher information JᵀΣ⁻¹J); `None` when a row is noise-free.
+    pub whitened: Option<Matrix>,
     /// Cost ½‖r‖² of the true robot on the identification data (the oracle cost).
     pub cost: f64,
     /// Accuracy of the true robot on the identification data.
@@ -123,6 +127,7 @@ impl Truth {
         x: Vector,
         validation: &Dataset,
         loss: Option<ScaledLoss>,
+        noise: Noise,
     ) -> Result<Truth, CliError> {
         let at_truth = CalibrationProblem::new(
             robot.clone(),
@@ -144,8 +149,17 @@ impl Truth {
         let jacobian = problem
             .jacobian(&x)
             .map_err(|e| CliError::Usage(format!("the Jacobian at the truth cannot be evaluated: {e}")))?;
+        let sigma = row_noise(problem, noise.position, noise.rotation);
+        let whitened = sigma.iter().all(|s| *s > 0.0).then(|| {
+            let mut w = jacobian.clone();
+            for (k, s) in sigma.iter().enumerate() {
+                w.row_mut(k).unscale_mut(*s);
+            }
+            w
+        });
         Ok(Truth {
             projector: row_space_projector(&jacobian, DEFAULT_RANK_TOLERANCE),
+            whitened,
             x,
             cost,
             data: accuracy(robot, problem.dataset()),
@@ -153,7 +167,8 @@ impl Truth {
         })
     }
 
-    /// ‖P(x − x_true)‖ overall and per parameter group of `problem`.
+    /// ‖P(x − x_true)‖ overall and per parameter group of `problem`, and the Fisher
+    /// distance ‖Σ^{-1/2} J (x − x_true)‖ ([`ParameterError::fisher`]).
     pub fn parameter_error(&self, problem: &CalibrationProblem, x: &Vector) -> ParameterError {
         let d = &self.projector * (x - &self.x);
         let groups = problem.parameters();
@@ -166,6 +181,7 @@ impl Truth {
                 .sqrt()
         };
         ParameterError {
+            fisher: self.whitened.as_ref().map(|w| (w * (x - &self.x)).norm()),
             total: d.norm(),
             length: norm_of("length"),
             angle: norm_of("angle"),
@@ -198,7 +214,7 @@ fn instance(study: &Study, trial: usize) -> Result<Instance, CliError> {
             let sim = simulate(&study.robot, None, &spec).map_err(CliError::Usage)?;
             let (problem, setup) = prepare_problem(study.robot.clone(), &sim.data, &study.model)?;
             let x = problem.layout().vector(&sim.errors);
-            let truth = Truth::new(&problem, &sim.truth, x, &sim.validation, setup.loss)?;
+            let truth = Truth::new(&problem, &sim.truth, x, &sim.validation, setup.loss, design.noise)?;
             Ok(Instance {
                 trial,
                 seed,
@@ -222,7 +238,14 @@ fn instance(study: &Study, trial: usize) -> Result<Instance, CliError> {
                     let errors = errors_between(problem.robot(), robot)
                         .map_err(|e| CliError::Usage(format!("--truth: {e}")))?;
                     let x = problem.layout().vector(&errors);
-                    Some(Truth::new(&problem, robot, x, &validation, prepared.setup.loss)?)
+                    Some(Truth::new(
+                        &problem,
+                        robot,
+                        x,
+                        &validation,
+                        prepared.setup.loss,
+                        files.noise,
+                    )?)
                 }
             };
             Ok(Instance {

@@ -89,6 +89,7 @@ fn header(out: &mut String, cells: &[&str]) {
 struct Columns {
     orientation: bool,
     parameters: bool,
+    fisher: bool,
     timing: bool,
 }
 
@@ -96,6 +97,7 @@ fn columns(report: &Report, summaries: &[SolverSummary]) -> Columns {
     Columns {
         orientation: summaries.iter().any(|s| s.validation_orientation.is_some()),
         parameters: summaries.iter().any(|s| s.parameter_error.is_some()),
+        fisher: summaries.iter().any(|s| s.fisher_error.is_some()),
         timing: report.timing,
     }
 }
@@ -117,7 +119,11 @@ fn summary_table(out: &mut String, c: &Comparison, summaries: &[SolverSummary], 
         head.push("val. RMS orientation (rad)");
     }
     if cols.parameters {
-        head.push("identifiable param. error");
+        head.push(if cols.fisher {
+            "param. error (Fisher)"
+        } else {
+            "identifiable param. error"
+        });
     }
     head.extend(["terminations", "failures"]);
     header(out, &head);
@@ -138,7 +144,11 @@ fn summary_table(out: &mut String, c: &Comparison, summaries: &[SolverSummary], 
             cells.push(s.validation_orientation.as_ref().map_or("–".into(), spread));
         }
         if cols.parameters {
-            cells.push(s.parameter_error.as_ref().map_or("–".into(), |p| spread(&p[0])));
+            cells.push(if cols.fisher {
+                s.fisher_error.as_ref().map_or("–".into(), spread)
+            } else {
+                s.parameter_error.as_ref().map_or("–".into(), |p| spread(&p[0]))
+            });
         }
         cells.push(counts(s.terminations.iter().map(|(k, v)| (*k, *v)), |k| {
             k.as_str()
@@ -508,6 +518,11 @@ pub fn render(report: &Report, files: &ReportFiles) -> String {
            and derivative-free back ends share one axis. The convergence plots and ECDFs are drawn against it.\n\
          - **aRT**: expected running time to a success (COCO): effort of all runs / successful runs; ∞ when \
            none succeeded.\n\
+         - **param. error (Fisher)**: ‖Σ^(−1/2) J (x − x_true)‖, J the Jacobian at the truth and Σ the \
+           measurement noise of the residual rows: the Mahalanobis distance of the estimate under the \
+           Cramér–Rao covariance (JᵀΣ⁻¹J)⁺, in the identifiable subspace. Directions the data barely see weigh \
+           little, unseen ones nothing; an efficient estimator has E[d²] = rank (here √rank is typical). \
+           The summary shows it when the noise is known; the runs CSV keeps the plain norm beside it.\n\
          - **identifiable param. error**: ‖P(x − x_true)‖, P the projector on the row space of J at the truth: \
            only the parameter combinations the data can tell apart (mixed units, m and rad; split by group in \
            the accuracy table). P is the linearisation at the truth: a solution far along the unidentifiable \

@@ -39,6 +39,7 @@ pub const COLUMNS: &[&str] = &[
     "parameter_error",
     "parameter_error_length",
     "parameter_error_angle",
+    "parameter_error_fisher",
     "parameter_norm",
 ];
 
@@ -98,6 +99,7 @@ pub fn write(c: &Comparison, timing: bool) -> Result<Vec<u8>, String> {
             number(r.parameter_error.map(|p| p.total)),
             number(r.parameter_error.map(|p| p.length)),
             number(r.parameter_error.map(|p| p.angle)),
+            number(r.parameter_error.and_then(|p| p.fisher)),
             number(record.map(|x| x.parameters.iter().map(|v| v * v).sum::<f64>().sqrt())),
         ];
         if timing {
