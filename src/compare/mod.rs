@@ -17,6 +17,7 @@ pub mod aggregate;
 pub mod metrics;
 pub mod shard;
 pub mod solvers;
+pub mod stats;
 pub mod study;
 pub mod study_file;
 pub mod trial;

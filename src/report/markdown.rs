@@ -441,6 +441,7 @@ pub fn render(report: &Report, files: &ReportFiles) -> String {
             }
         );
         summary_table(&mut out, c, &summaries, &cols);
+        findings(&mut out, c, level, &summaries);
         let _ = writeln!(
             out,
             "\n### Effort: {} (median [10 %, 90 %] over the runs)\n",
@@ -579,4 +580,143 @@ pub fn study_index(
         let _ = writeln!(out, "| {name} | [{file}]({file}) | {} |", cells.join(" | "));
     }
     out
+}
+
+/// Family-wise level of the paired tests.
+const ALPHA: f64 = 0.05;
+
+/// Per trial, solver `solver`'s validation RMS position error at `level` to six
+/// significant digits (results that agree that far are ties, not round-off wins), and
+/// f64::MAX for a run without a result: worse than any, tied with another such run.
+fn validation_by_trial(c: &Comparison, level: usize, solver: usize) -> Vec<f64> {
+    c.runs_of(level, solver)
+        .iter()
+        .map(|r| {
+            let v = r.validation_position();
+            if v.is_finite() {
+                format!("{v:.5e}").parse().unwrap_or(v)
+            } else {
+                f64::MAX
+            }
+        })
+        .collect()
+}
+
+/// The findings of level `level`, generated from the numbers only: the most successes,
+/// the lowest aRT among those, the lowest median validation error, and the pairs of
+/// solvers whose validation errors on the same trials differ significantly (Wilcoxon
+/// signed-rank, Holm-adjusted over all pairs); then the table of every pair.
+fn findings(out: &mut String, c: &Comparison, level: usize, summaries: &[SolverSummary]) {
+    use crate::compare::stats::{holm, signed_rank};
+    let label = |s: usize| format!("`{}`", c.solvers[s].label);
+    let names = |list: &[usize]| list.iter().map(|&s| label(s)).collect::<Vec<_>>().join(", ");
+    let _ = writeln!(out, "\n### Findings: {}\n", level_title(c.levels[level]));
+    let best = summaries.iter().map(|s| s.successes).max().unwrap_or(0);
+    let top: Vec<usize> = (0..summaries.len())
+        .filter(|&s| summaries[s].successes == best)
+        .collect();
+    let _ = writeln!(
+        out,
+        "- Most successes: {} ({best}/{}).",
+        names(&top),
+        summaries.first().map_or(0, |s| s.runs)
+    );
+    if best > 0 {
+        let art = top
+            .iter()
+            .map(|&s| summaries[s].art)
+            .fold(f64::INFINITY, f64::min);
+        let fastest: Vec<usize> = top.iter().copied().filter(|&s| summaries[s].art == art).collect();
+        let _ = writeln!(
+            out,
+            "- Lowest aRT among them: {} ({}).",
+            names(&fastest),
+            count(art.round())
+        );
+    }
+    let median = summaries
+        .iter()
+        .map(|s| s.validation_position.median)
+        .fold(f64::INFINITY, f64::min);
+    let accurate: Vec<usize> = (0..summaries.len())
+        .filter(|&s| summaries[s].validation_position.median == median)
+        .collect();
+    let _ = writeln!(
+        out,
+        "- Lowest median validation RMS position: {} ({} m).",
+        names(&accurate),
+        sci(median)
+    );
+    let errors: Vec<Vec<f64>> = (0..c.solvers.len())
+        .map(|s| validation_by_trial(c, level, s))
+        .collect();
+    let pairs: Vec<(usize, usize)> = (0..c.solvers.len())
+        .flat_map(|a| (a + 1..c.solvers.len()).map(move |b| (a, b)))
+        .collect();
+    if pairs.is_empty() || c.trials < 2 {
+        return;
+    }
+    let tests: Vec<_> = pairs
+        .iter()
+        .map(|&(a, b)| signed_rank(&errors[a], &errors[b]))
+        .collect();
+    let adjusted = holm(&tests.iter().map(|t| t.p).collect::<Vec<_>>());
+    // The better of a pair: the one with the smaller signed-rank sum of its excess.
+    let better = |k: usize| {
+        let (a, b) = pairs[k];
+        if tests[k].w_plus < tests[k].w_minus {
+            (a, b)
+        } else {
+            (b, a)
+        }
+    };
+    let significant: Vec<String> = (0..pairs.len())
+        .filter(|&k| adjusted[k] < ALPHA)
+        .map(|k| {
+            let (lo, hi) = better(k);
+            format!("{} < {} (p̃ = {})", label(lo), label(hi), sci(adjusted[k]))
+        })
+        .collect();
+    let _ = writeln!(
+        out,
+        "- Validation RMS position on the same trials (Wilcoxon signed-rank, Holm-adjusted over the {} pairs, \
+         p̃ < {ALPHA}): {}.",
+        pairs.len(),
+        if significant.is_empty() {
+            "no pair differs significantly".to_string()
+        } else {
+            format!("{} of {} pairs differ: {}", significant.len(), pairs.len(), significant.join(", "))
+        }
+    );
+    let _ = writeln!(
+        out,
+        "\n<details><summary>Every pair</summary>\n\nW⁺: rank sum of the trials where the first solver's \
+         validation RMS position error is the larger; a run without a result counts as worse than any; \
+         ties (results equal to six significant digits) are dropped.\n"
+    );
+    header(
+        out,
+        &["first", "second", "pairs", "W⁺", "W⁻", "p", "Holm p̃", "lower"],
+    );
+    for (k, &(a, b)) in pairs.iter().enumerate() {
+        let t = &tests[k];
+        row(
+            out,
+            &[
+                label(a),
+                label(b),
+                t.n.to_string(),
+                count(t.w_plus),
+                count(t.w_minus),
+                sci(t.p),
+                sci(adjusted[k]),
+                if t.n == 0 {
+                    "–".into()
+                } else {
+                    label(better(k).0)
+                },
+            ],
+        );
+    }
+    out.push_str("\n</details>\n");
 }
