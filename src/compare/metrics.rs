@@ -188,7 +188,7 @@ pub struct ParameterError {
     /// J at the truth and Σ the residual noise: the Mahalanobis distance under the
     /// Cramér–Rao covariance (JᵀΣ⁻¹J)⁺ in the identifiable subspace (directions the
     /// data do not see weigh nothing, barely seen ones little). An efficient estimate
-    /// has E[d²] = rank. `None` when the noise is zero or unknown.
+    /// has E(d²) = rank. `None` when the noise is zero or unknown.
     pub fisher: Option<f64>,
 }
 
