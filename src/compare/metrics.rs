@@ -26,7 +26,7 @@
 use crate::calibration_run::CalibrationRun;
 use crate::compare::aggregate::{average_running_time, quantiles, Quantiles};
 use mrrcal_problems::accuracy::Accuracy;
-use mrrcal_solvers::record::TerminationStatus;
+use mrrcal_solvers::record::{RunRecord, TerminationStatus};
 use std::collections::BTreeMap;
 
 /// Relative tolerance on the cost within which a run is at the instance's best fit.
@@ -184,6 +184,12 @@ pub struct ParameterError {
     pub length: f64,
     /// Angle parameters (rad).
     pub angle: f64,
+    /// The error in the metric of the Fisher information, ‖Σ^{-1/2} J (x − x_true)‖ with
+    /// J at the truth and Σ the residual noise: the Mahalanobis distance under the
+    /// Cramér–Rao covariance (JᵀΣ⁻¹J)⁺ in the identifiable subspace (directions the
+    /// data do not see weigh nothing, barely seen ones little). An efficient estimate
+    /// has E(d²) = rank. `None` when the noise is zero or unknown.
+    pub fisher: Option<f64>,
 }
 
 /// One run of one solver on one trial instance at one start level.
@@ -207,10 +213,28 @@ pub struct RunResult {
     pub outcome: Outcome,
 }
 
+/// The effort of `residuals` residual and `jacobians` Jacobian evaluations of a
+/// problem of `n` parameters, in residual evaluations: a Jacobian counts as n, what a
+/// forward-difference Jacobian costs (one residual evaluation per column), so that
+/// derivative-based and derivative-free back ends are compared on one axis.
+pub fn effort(residuals: usize, jacobians: usize, n: usize) -> usize {
+    residuals + n * jacobians
+}
+
+/// The effort of a whole run ([`effort`]).
+pub fn record_effort(record: &RunRecord) -> usize {
+    effort(
+        record.residual_evaluations,
+        record.jacobian_evaluations,
+        record.parameters.len(),
+    )
+}
+
 impl RunResult {
-    /// Residual evaluations (0 for a run that did not start).
-    pub fn residual_evaluations(&self) -> usize {
-        self.run.as_ref().map_or(0, |r| r.record.residual_evaluations)
+    /// Effort in residual evaluations, Jacobians counted as n ([`effort`]; 0 for a run
+    /// that did not start).
+    pub fn effort(&self) -> usize {
+        self.run.as_ref().map_or(0, |r| record_effort(&r.record))
     }
 
     /// Validation RMS position error after calibration (NaN without a run).
@@ -241,8 +265,10 @@ pub struct SolverSummary {
     pub runs: usize,
     /// Successful runs.
     pub successes: usize,
-    /// aRT in residual evaluations (∞ when no success).
+    /// aRT in effort, residual evaluations with a Jacobian counted as n (∞ when no success).
     pub art: f64,
+    /// Effort ([`effort`]).
+    pub effort: Quantiles,
     /// Residual evaluations.
     pub residual_evaluations: Quantiles,
     /// Jacobian evaluations.
@@ -265,6 +291,8 @@ pub struct SolverSummary {
     pub data_orientation: Option<Quantiles>,
     /// Identifiable parameter error (when the truth is known): total, length, angle.
     pub parameter_error: Option<[Quantiles; 3]>,
+    /// Parameter error in the Fisher metric ([`ParameterError::fisher`]), when known.
+    pub fisher_error: Option<Quantiles>,
     /// Norm ‖x‖ of the identified parameters (mixed units): how far from the nominal
     /// model the solution lies, including along directions the data cannot see.
     pub parameter_norm: Quantiles,
@@ -301,7 +329,17 @@ pub fn summarize(runs: &[&RunResult]) -> SolverSummary {
         has_orientation.then(|| of(&|r| f(r).unwrap_or(f64::NAN)))
     };
     let successes = runs.iter().filter(|r| r.outcome == Outcome::Success).count();
-    let evaluations: Vec<usize> = runs.iter().map(|r| r.residual_evaluations()).collect();
+    let evaluations: Vec<usize> = runs.iter().map(|r| r.effort()).collect();
+    let fisher_error = runs
+        .iter()
+        .any(|r| r.parameter_error.is_some_and(|p| p.fisher.is_some()))
+        .then(|| {
+            all_quantiles(
+                runs.iter()
+                    .map(|r| r.parameter_error.and_then(|p| p.fisher).unwrap_or(f64::NAN))
+                    .collect(),
+            )
+        });
     let parameter_error = runs.iter().any(|r| r.parameter_error.is_some()).then(|| {
         let pe = |f: &dyn Fn(&ParameterError) -> f64| {
             all_quantiles(
@@ -324,6 +362,7 @@ pub fn summarize(runs: &[&RunResult]) -> SolverSummary {
         runs: runs.len(),
         successes,
         art: average_running_time(&evaluations, successes),
+        effort: all_quantiles(evaluations.iter().map(|e| *e as f64).collect()),
         residual_evaluations: count(&|r| r.record.residual_evaluations),
         jacobian_evaluations: count(&|r| r.record.jacobian_evaluations),
         iterations: count(&|r| r.record.iterations),
@@ -339,6 +378,7 @@ pub fn summarize(runs: &[&RunResult]) -> SolverSummary {
         data_position: of(&|r| r.data.after.rms_position),
         data_orientation: orientation(&|r| r.data.after.rms_orientation),
         parameter_error,
+        fisher_error,
         parameter_norm: of(&|r| r.record.parameters.iter().map(|v| v * v).sum::<f64>().sqrt()),
         terminations,
         outcomes,

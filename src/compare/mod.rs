@@ -15,8 +15,11 @@
 
 pub mod aggregate;
 pub mod metrics;
+pub mod shard;
 pub mod solvers;
+pub mod stats;
 pub mod study;
+pub mod study_file;
 pub mod trial;
 
 use aggregate::{convergence_band, first_hit, Band, Ecdf, Trace, GAP_TARGETS};
@@ -56,16 +59,23 @@ impl Comparison {
         summarize(&self.runs_of(level, solver))
     }
 
-    /// The cost trace of a run (none for a run that did not start): the initial
-    /// cost, every recorded iterate, and the final point.
+    /// The cost trace of a run against effort ([`metrics::effort`]: residual
+    /// evaluations, a Jacobian counted as n) (none for a run that did not start): the
+    /// initial cost, every recorded iterate, and the final point.
     pub fn trace(run: &RunResult) -> Option<Trace> {
         let record = &run.run.as_ref()?.record;
+        let n = record.parameters.len();
         let mut points: Vec<(usize, f64)> = record
             .history
             .iter()
-            .map(|h| (h.residual_evaluations, h.cost))
+            .map(|h| {
+                (
+                    metrics::effort(h.residual_evaluations, h.jacobian_evaluations, n),
+                    h.cost,
+                )
+            })
             .collect();
-        points.push((record.residual_evaluations, record.final_cost));
+        points.push((metrics::record_effort(record), record.final_cost));
         Some(Trace {
             initial_cost: record.initial_cost,
             points,
@@ -110,38 +120,53 @@ impl Comparison {
         convergence_band(&traces.iter().collect::<Vec<_>>(), budgets)
     }
 
-    /// Most residual evaluations of any run at level `level`.
-    pub fn max_evaluations(&self, level: usize) -> usize {
+    /// Most effort of any run at level `level`.
+    pub fn max_effort(&self, level: usize) -> usize {
         self.runs
             .iter()
             .filter(|r| r.level == level)
-            .map(RunResult::residual_evaluations)
+            .map(RunResult::effort)
             .max()
             .unwrap_or(1)
     }
 }
 
-/// Run every (level, trial, solver) job of `study` on `instances` in parallel on the
-/// current rayon pool, calling `progress` after each job, and judge the runs.
-pub fn run_study(
+/// One run of a study: start level, trial and solver entry (indices).
+pub type Job = (usize, usize, usize);
+
+/// Every (level, trial, solver) job of `study` on `trials` instances, levels
+/// outermost, solvers innermost: the order of [`Comparison::runs`].
+pub fn jobs(study: &study::Study, trials: usize) -> Vec<Job> {
+    (0..study.start_perturbation.len())
+        .flat_map(|l| (0..trials).flat_map(move |t| (0..study.solvers.len()).map(move |s| (l, t, s))))
+        .collect()
+}
+
+/// Run `jobs` of `study` on `instances` in parallel on the current rayon pool, calling
+/// `progress` after each job; the runs are in job order and not yet judged.
+pub fn run_jobs(
     study: &study::Study,
     instances: &[trial::Instance],
-    rule: SuccessRule,
+    jobs: &[Job],
     progress: &(dyn Fn() + Sync),
-) -> Comparison {
-    let jobs: Vec<(usize, usize, usize)> = (0..study.start_perturbation.len())
-        .flat_map(|l| {
-            (0..instances.len()).flat_map(move |t| (0..study.solvers.len()).map(move |s| (l, t, s)))
-        })
-        .collect();
-    let mut runs: Vec<RunResult> = jobs
-        .par_iter()
+) -> Vec<RunResult> {
+    jobs.par_iter()
         .map(|&(level, t, solver)| {
             let run = trial::run_one(study, &instances[t], level, solver);
             progress();
             run
         })
-        .collect();
+        .collect()
+}
+
+/// The comparison of every run of `study` (all its jobs, in [`jobs`] order): the
+/// references of the instances and every run judged by `rule`.
+pub fn assemble(
+    study: &study::Study,
+    instances: &[trial::Instance],
+    mut runs: Vec<RunResult>,
+    rule: SuccessRule,
+) -> Comparison {
     let references = trial::references(instances, &runs);
     trial::judge(&mut runs, &references, &rule);
     Comparison {
@@ -152,4 +177,15 @@ pub fn run_study(
         rule,
         runs,
     }
+}
+
+/// Run every job of `study` on `instances` (see [`run_jobs`]) and judge the runs.
+pub fn run_study(
+    study: &study::Study,
+    instances: &[trial::Instance],
+    rule: SuccessRule,
+    progress: &(dyn Fn() + Sync),
+) -> Comparison {
+    let runs = run_jobs(study, instances, &jobs(study, instances.len()), progress);
+    assemble(study, instances, runs, rule)
 }

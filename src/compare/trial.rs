@@ -2,7 +2,8 @@
 //! errors, identification and validation poses), every solver from the same start
 //! with the same seed, and the measures of each run.
 
-use crate::calibration_run::calibrate_measured;
+use crate::analysis::row_noise;
+use crate::calibration_run::{calibrate_measured, measured_run, CalibrationRun};
 use crate::compare::metrics::{ParameterError, Reference, ReferenceSource, RunResult, SuccessRule};
 use crate::compare::study::{derive_seed, Source, Study};
 use crate::error::CliError;
@@ -12,9 +13,10 @@ use mrrcal_problems::calibration::CalibrationProblem;
 use mrrcal_problems::measurement::{Dataset, MeasurementKind};
 use mrrcal_problems::params::ModelErrors;
 use mrrcal_problems::robot::Robot;
-use mrrcal_problems::simulate::{simulate, SimulationSpec};
+use mrrcal_problems::simulate::{simulate, Noise, SimulationSpec};
 use mrrcal_solvers::identifiability::{row_space_projector, DEFAULT_RANK_TOLERANCE};
 use mrrcal_solvers::problem::{half_squared_norm, Jacobian, Matrix, Residuals, ScaledLoss, Vector};
+use mrrcal_solvers::record::RunRecord;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
@@ -32,6 +34,9 @@ pub struct Truth {
     pub x: Vector,
     /// Projector on the row space of J(x_true): the identifiable directions.
     pub projector: Matrix,
+    /// The whitened Jacobian diag(σₖ⁻¹)·J(x_true), σₖ the noise of residual row k (the
+    /// square root of the Fisher information JᵀΣ⁻¹J); `None` when a row is noise-free.
+    pub whitened: Option<Matrix>,
     /// Cost ½‖r‖² of the true robot on the identification data (the oracle cost).
     pub cost: f64,
     /// Accuracy of the true robot on the identification data.
@@ -122,6 +127,7 @@ impl Truth {
         x: Vector,
         validation: &Dataset,
         loss: Option<ScaledLoss>,
+        noise: Noise,
     ) -> Result<Truth, CliError> {
         let at_truth = CalibrationProblem::new(
             robot.clone(),
@@ -144,8 +150,17 @@ impl Truth {
         let jacobian = problem
             .jacobian(&x)
             .map_err(|e| CliError::Usage(format!("the Jacobian at the truth cannot be evaluated: {e}")))?;
+        let sigma = row_noise(problem, noise.position, noise.rotation);
+        let whitened = sigma.iter().all(|s| *s > 0.0).then(|| {
+            let mut w = jacobian.clone();
+            for (k, s) in sigma.iter().enumerate() {
+                w.row_mut(k).unscale_mut(*s);
+            }
+            w
+        });
         Ok(Truth {
             projector: row_space_projector(&jacobian, DEFAULT_RANK_TOLERANCE),
+            whitened,
             x,
             cost,
             data: accuracy_under(robot, problem.dataset(), problem.gravity()),
@@ -153,7 +168,8 @@ impl Truth {
         })
     }
 
-    /// ‖P(x − x_true)‖ overall and per parameter group of `problem`.
+    /// ‖P(x − x_true)‖ overall and per parameter group of `problem`, and the Fisher
+    /// distance ‖Σ^{-1/2} J (x − x_true)‖ ([`ParameterError::fisher`]).
     pub fn parameter_error(&self, problem: &CalibrationProblem, x: &Vector) -> ParameterError {
         let d = &self.projector * (x - &self.x);
         let groups = problem.parameters();
@@ -166,6 +182,7 @@ impl Truth {
                 .sqrt()
         };
         ParameterError {
+            fisher: self.whitened.as_ref().map(|w| (w * (x - &self.x)).norm()),
             total: d.norm(),
             length: norm_of("length"),
             angle: norm_of("angle"),
@@ -198,7 +215,7 @@ fn instance(study: &Study, trial: usize) -> Result<Instance, CliError> {
             let sim = simulate(&study.robot, None, &spec).map_err(CliError::Usage)?;
             let (problem, setup) = prepare_problem(study.robot.clone(), &sim.data, &study.model)?;
             let x = problem.layout().vector(&sim.errors);
-            let truth = Truth::new(&problem, &sim.truth, x, &sim.validation, setup.loss)?;
+            let truth = Truth::new(&problem, &sim.truth, x, &sim.validation, setup.loss, design.noise)?;
             Ok(Instance {
                 trial,
                 seed,
@@ -222,7 +239,14 @@ fn instance(study: &Study, trial: usize) -> Result<Instance, CliError> {
                     let errors = errors_between(problem.robot(), robot)
                         .map_err(|e| CliError::Usage(format!("--truth: {e}")))?;
                     let x = problem.layout().vector(&errors);
-                    Some(Truth::new(&problem, robot, x, &validation, prepared.setup.loss)?)
+                    Some(Truth::new(
+                        &problem,
+                        robot,
+                        x,
+                        &validation,
+                        prepared.setup.loss,
+                        files.noise,
+                    )?)
                 }
             };
             Ok(Instance {
@@ -256,23 +280,26 @@ pub fn solver_seed(seed: u64) -> u64 {
     derive_seed(seed, SOLVER_STREAM)
 }
 
+/// The start of solver entry runs at level `level` of `study` on `instance`.
+fn start_of(study: &Study, instance: &Instance, level: usize) -> Vector {
+    start_point(
+        instance.seed,
+        instance.problem.num_params(),
+        study.start_perturbation[level],
+    )
+}
+
 /// Run solver entry `solver` of `study` on `instance` from start level `level`.
 /// A back end that refuses the instance at run time gives a run without a record
 /// (outcome `error`); every other outcome is set by [`judge`].
 pub fn run_one(study: &Study, instance: &Instance, level: usize, solver: usize) -> RunResult {
     let spec = &study.solvers[solver];
-    let x0 = start_point(
-        instance.seed,
-        instance.problem.num_params(),
-        study.start_perturbation[level],
-    );
-    let seed = solver_seed(instance.seed);
     let result = calibrate_measured(
         &instance.problem,
         &spec.solver,
         &spec.options,
-        &x0,
-        seed,
+        &start_of(study, instance, level),
+        solver_seed(instance.seed),
         &instance.measured,
         Some(&instance.validation),
         instance.loss,
@@ -281,6 +308,42 @@ pub fn run_one(study: &Study, instance: &Instance, level: usize, solver: usize) 
         Ok(run) => (Some(run), None),
         Err(e) => (None, Some(e.to_string())),
     };
+    result_of(instance, level, solver, run, error)
+}
+
+/// The run of solver entry `solver` at level `level` on `instance` rebuilt from what
+/// the back end returned, its record or its refusal (a run read back from a shard
+/// file): the same [`RunResult`] as [`run_one`]'s.
+pub fn rebuild(
+    study: &Study,
+    instance: &Instance,
+    level: usize,
+    solver: usize,
+    solved: Result<RunRecord, String>,
+) -> RunResult {
+    let (run, error) = match solved {
+        Ok(record) => (
+            Some(measured_run(
+                &instance.problem,
+                record,
+                &start_of(study, instance, level),
+                &instance.measured,
+                Some(&instance.validation),
+            )),
+            None,
+        ),
+        Err(e) => (None, Some(e)),
+    };
+    result_of(instance, level, solver, run, error)
+}
+
+fn result_of(
+    instance: &Instance,
+    level: usize,
+    solver: usize,
+    run: Option<CalibrationRun>,
+    error: Option<String>,
+) -> RunResult {
     let parameter_error = match (&instance.truth, &run) {
         (Some(truth), Some(run)) => Some(truth.parameter_error(
             &instance.problem,
@@ -292,7 +355,7 @@ pub fn run_one(study: &Study, instance: &Instance, level: usize, solver: usize) 
         level,
         trial: instance.trial,
         solver,
-        solver_seed: seed,
+        solver_seed: solver_seed(instance.seed),
         run,
         error,
         parameter_error,

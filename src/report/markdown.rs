@@ -22,8 +22,11 @@ pub fn sci(v: f64) -> String {
     }
 }
 
-/// `median [p10, p90]`.
+/// `median [p10, p90]`, or the one value when p10 = p90 (one run, or all alike).
 fn spread(q: &Quantiles) -> String {
+    if q.p10 == q.p90 {
+        return sci(q.median);
+    }
     format!("{} [{}, {}]", sci(q.median), sci(q.p10), sci(q.p90))
 }
 
@@ -88,6 +91,7 @@ pub(crate) fn header(out: &mut String, cells: &[&str]) {
 struct Columns {
     orientation: bool,
     parameters: bool,
+    fisher: bool,
     timing: bool,
 }
 
@@ -95,12 +99,20 @@ fn columns(report: &Report, summaries: &[SolverSummary]) -> Columns {
     Columns {
         orientation: summaries.iter().any(|s| s.validation_orientation.is_some()),
         parameters: summaries.iter().any(|s| s.parameter_error.is_some()),
+        fisher: summaries.iter().any(|s| s.fisher_error.is_some()),
         timing: report.timing,
     }
 }
 
 fn summary_table(out: &mut String, c: &Comparison, summaries: &[SolverSummary], cols: &Columns) {
-    let mut head = vec!["solver", "success", "aRT (evals)", "evals", "Jacobians"];
+    let mut head = vec![
+        "solver",
+        "success",
+        "aRT (effort)",
+        "effort",
+        "evals",
+        "Jacobians",
+    ];
     if cols.timing {
         head.push("time");
     }
@@ -109,7 +121,11 @@ fn summary_table(out: &mut String, c: &Comparison, summaries: &[SolverSummary], 
         head.push("val. RMS orientation (rad)");
     }
     if cols.parameters {
-        head.push("identifiable param. error");
+        head.push(if cols.fisher {
+            "param. error (Fisher)"
+        } else {
+            "identifiable param. error"
+        });
     }
     head.extend(["terminations", "failures"]);
     header(out, &head);
@@ -118,6 +134,7 @@ fn summary_table(out: &mut String, c: &Comparison, summaries: &[SolverSummary], 
             format!("`{}`", spec.label),
             format!("{}/{}", s.successes, s.runs),
             count(s.art.round()),
+            count(s.effort.median),
             count(s.residual_evaluations.median),
             count(s.jacobian_evaluations.median),
         ];
@@ -129,7 +146,11 @@ fn summary_table(out: &mut String, c: &Comparison, summaries: &[SolverSummary], 
             cells.push(s.validation_orientation.as_ref().map_or("–".into(), spread));
         }
         if cols.parameters {
-            cells.push(s.parameter_error.as_ref().map_or("–".into(), |p| spread(&p[0])));
+            cells.push(if cols.fisher {
+                s.fisher_error.as_ref().map_or("–".into(), spread)
+            } else {
+                s.parameter_error.as_ref().map_or("–".into(), |p| spread(&p[0]))
+            });
         }
         cells.push(counts(s.terminations.iter().map(|(k, v)| (*k, *v)), |k| {
             k.as_str()
@@ -145,8 +166,11 @@ fn summary_table(out: &mut String, c: &Comparison, summaries: &[SolverSummary], 
     }
 }
 
-/// `median [p10, p90]` of a count.
+/// `median [p10, p90]` of a count, or the one value when p10 = p90.
 fn count_spread(q: &Quantiles) -> String {
+    if q.p10 == q.p90 {
+        return count(q.median);
+    }
     format!("{} [{}, {}]", count(q.median), count(q.p10), count(q.p90))
 }
 
@@ -413,11 +437,20 @@ pub fn render(report: &Report, files: &ReportFiles) -> String {
         let _ = writeln!(out, "\n## Summary: {}\n", level_title(*value));
         let _ = writeln!(
             out,
-            "{} runs per solver. Accuracy columns: median [10 %, 90 %] over the runs; evals, Jacobians{}: medians.\n",
-            c.trials,
-            if cols.timing { ", time" } else { "" }
+            "{}\n",
+            if c.trials == 1 {
+                "1 run per solver: every column is its value.".to_string()
+            } else {
+                format!(
+                    "{} runs per solver. Accuracy columns: median [10 %, 90 %] over the runs (one value where the \
+                     10 % and 90 % quantiles agree); effort, evals, Jacobians{}: medians.",
+                    c.trials,
+                    if cols.timing { ", time" } else { "" }
+                )
+            }
         );
         summary_table(&mut out, c, &summaries, &cols);
+        findings(&mut out, c, level, &summaries);
         let _ = writeln!(
             out,
             "\n### Effort: {} (median [10 %, 90 %] over the runs)\n",
@@ -433,11 +466,11 @@ pub fn render(report: &Report, files: &ReportFiles) -> String {
         drift_notes(&mut out, c, level);
         let _ = writeln!(
             out,
-            "\n### Convergence: {}\n\n![Cost against residual evaluations]({})\n\n\
-             Cost ½‖r‖² of the best point found so far against residual evaluations: median \
+            "\n### Convergence: {}\n\n![Cost against effort]({})\n\n\
+             Cost ½‖r‖² of the best point found so far against effort (evals + n × Jacobians): median \
              (line) and inter-quartile range (band) over the runs; the dashed line is the median \
              {} cost.\n\n![Runtime ECDF]({})\n\n\
-             Fraction of (run, target) pairs reached against residual evaluations, for the \
+             Fraction of (run, target) pairs reached against effort (evals + n × Jacobians), for the \
              targets cost − f_ref ≤ 10⁻ᵏ (cost₀ − f_ref), k = 1..{}.",
             level_title(*value),
             files.convergence[level],
@@ -451,8 +484,8 @@ pub fn render(report: &Report, files: &ReportFiles) -> String {
         );
         let _ = writeln!(
             out,
-            "\nRuns that reached each target cost − f_ref ≤ t (cost₀ − f_ref), and the median residual \
-             evaluations they took to reach it:\n"
+            "\nRuns that reached each target cost − f_ref ≤ t (cost₀ − f_ref), and the median effort \
+             they took to reach it:\n"
         );
         targets_table(&mut out, c, level);
     }
@@ -489,9 +522,17 @@ pub fn render(report: &Report, files: &ReportFiles) -> String {
            non-stationary point; `wrong-minimum` converged by the back end's own test to a point of higher \
            cost that is not a success.\n\
          - **evals**: residual evaluations, cost and merit evaluations included, counted by the framework; \
-           **Jacobians** are counted apart and not added in.\n\
-         - **aRT**: expected running time to a success (COCO): evaluations of all runs / successful runs; ∞ when \
+           **Jacobians**: Jacobian evaluations, counted apart.\n\
+         - **effort**: evals + n × Jacobians, n the number of parameters: a Jacobian costs what its \
+           forward-difference equivalent would (one residual evaluation per column), so that derivative-based \
+           and derivative-free back ends share one axis. The convergence plots and ECDFs are drawn against it.\n\
+         - **aRT**: expected running time to a success (COCO): effort of all runs / successful runs; ∞ when \
            none succeeded.\n\
+         - **param. error (Fisher)**: ‖Σ^(−1/2) J (x − x_true)‖, J the Jacobian at the truth and Σ the \
+           measurement noise of the residual rows: the Mahalanobis distance of the estimate under the \
+           Cramér–Rao covariance (JᵀΣ⁻¹J)⁺, in the identifiable subspace. Directions the data barely see weigh \
+           little, unseen ones nothing; an efficient estimator has E[d²] = rank (here √rank is typical). \
+           The summary shows it when the noise is known; the runs CSV keeps the plain norm beside it.\n\
          - **identifiable param. error**: ‖P(x − x_true)‖, P the projector on the row space of J at the truth: \
            only the parameter combinations the data can tell apart (mixed units, m and rad; split by group in \
            the accuracy table). P is the linearisation at the truth: a solution far along the unidentifiable \
@@ -510,4 +551,181 @@ pub fn render(report: &Report, files: &ReportFiles) -> String {
         }
     );
     out
+}
+
+/// The index of a study with several cases: per case its report and, per solver,
+/// the successes at the nominal (first) start level. `cases` are (case name, report
+/// file name, comparison), in the study's order; `reproduce` is the command.
+pub fn study_index(
+    title: &str,
+    description: &str,
+    cases: &[(String, String, &Comparison)],
+    reproduce: &str,
+) -> String {
+    let mut out = String::new();
+    let _ = writeln!(out, "# Solver comparison: {title}\n");
+    if !description.is_empty() {
+        let _ = writeln!(out, "{description}\n");
+    }
+    let _ = writeln!(out, "Reproduce: `{reproduce}`\n");
+    let Some((_, _, first)) = cases.first() else {
+        return out;
+    };
+    let _ = writeln!(
+        out,
+        "## Cases\n\nSuccesses per solver at the first start level ({}), out of the runs.\n",
+        level_title(first.levels[0])
+    );
+    let labels: Vec<String> = first.solvers.iter().map(|s| format!("`{}`", s.label)).collect();
+    let _ = writeln!(out, "| case | report | {} |", labels.join(" | "));
+    let _ = writeln!(out, "| --- | --- |{}", " --- |".repeat(labels.len()));
+    for (name, file, c) in cases {
+        let cells: Vec<String> = (0..c.solvers.len())
+            .map(|s| {
+                let summary = c.summary(0, s);
+                format!("{}/{}", summary.successes, summary.runs)
+            })
+            .collect();
+        let _ = writeln!(out, "| {name} | [{file}]({file}) | {} |", cells.join(" | "));
+    }
+    out
+}
+
+/// Family-wise level of the paired tests.
+const ALPHA: f64 = 0.05;
+
+/// Per trial, solver `solver`'s validation RMS position error at `level` to six
+/// significant digits (results that agree that far are ties, not round-off wins), and
+/// f64::MAX for a run without a result: worse than any, tied with another such run.
+fn validation_by_trial(c: &Comparison, level: usize, solver: usize) -> Vec<f64> {
+    c.runs_of(level, solver)
+        .iter()
+        .map(|r| {
+            let v = r.validation_position();
+            if v.is_finite() {
+                format!("{v:.5e}").parse().unwrap_or(v)
+            } else {
+                f64::MAX
+            }
+        })
+        .collect()
+}
+
+/// The findings of level `level`, generated from the numbers only: the most successes,
+/// the lowest aRT among those, the lowest median validation error, and the pairs of
+/// solvers whose validation errors on the same trials differ significantly (Wilcoxon
+/// signed-rank, Holm-adjusted over all pairs); then the table of every pair.
+fn findings(out: &mut String, c: &Comparison, level: usize, summaries: &[SolverSummary]) {
+    use crate::compare::stats::{holm, signed_rank};
+    let label = |s: usize| format!("`{}`", c.solvers[s].label);
+    let names = |list: &[usize]| list.iter().map(|&s| label(s)).collect::<Vec<_>>().join(", ");
+    let _ = writeln!(out, "\n### Findings: {}\n", level_title(c.levels[level]));
+    let best = summaries.iter().map(|s| s.successes).max().unwrap_or(0);
+    let top: Vec<usize> = (0..summaries.len())
+        .filter(|&s| summaries[s].successes == best)
+        .collect();
+    let _ = writeln!(
+        out,
+        "- Most successes: {} ({best}/{}).",
+        names(&top),
+        summaries.first().map_or(0, |s| s.runs)
+    );
+    if best > 0 {
+        let art = top
+            .iter()
+            .map(|&s| summaries[s].art)
+            .fold(f64::INFINITY, f64::min);
+        let fastest: Vec<usize> = top.iter().copied().filter(|&s| summaries[s].art == art).collect();
+        let _ = writeln!(
+            out,
+            "- Lowest aRT among them: {} ({}).",
+            names(&fastest),
+            count(art.round())
+        );
+    }
+    let median = summaries
+        .iter()
+        .map(|s| s.validation_position.median)
+        .fold(f64::INFINITY, f64::min);
+    let accurate: Vec<usize> = (0..summaries.len())
+        .filter(|&s| summaries[s].validation_position.median == median)
+        .collect();
+    let _ = writeln!(
+        out,
+        "- Lowest median validation RMS position: {} ({} m).",
+        names(&accurate),
+        sci(median)
+    );
+    let errors: Vec<Vec<f64>> = (0..c.solvers.len())
+        .map(|s| validation_by_trial(c, level, s))
+        .collect();
+    let pairs: Vec<(usize, usize)> = (0..c.solvers.len())
+        .flat_map(|a| (a + 1..c.solvers.len()).map(move |b| (a, b)))
+        .collect();
+    if pairs.is_empty() || c.trials < 2 {
+        return;
+    }
+    let tests: Vec<_> = pairs
+        .iter()
+        .map(|&(a, b)| signed_rank(&errors[a], &errors[b]))
+        .collect();
+    let adjusted = holm(&tests.iter().map(|t| t.p).collect::<Vec<_>>());
+    // The better of a pair: the one with the smaller signed-rank sum of its excess.
+    let better = |k: usize| {
+        let (a, b) = pairs[k];
+        if tests[k].w_plus < tests[k].w_minus {
+            (a, b)
+        } else {
+            (b, a)
+        }
+    };
+    let significant: Vec<String> = (0..pairs.len())
+        .filter(|&k| adjusted[k] < ALPHA)
+        .map(|k| {
+            let (lo, hi) = better(k);
+            format!("{} < {} (p̃ = {})", label(lo), label(hi), sci(adjusted[k]))
+        })
+        .collect();
+    let _ = writeln!(
+        out,
+        "- Validation RMS position on the same trials (Wilcoxon signed-rank, Holm-adjusted over the {} pairs, \
+         p̃ < {ALPHA}): {}.",
+        pairs.len(),
+        if significant.is_empty() {
+            "no pair differs significantly".to_string()
+        } else {
+            format!("{} of {} pairs differ: {}", significant.len(), pairs.len(), significant.join(", "))
+        }
+    );
+    let _ = writeln!(
+        out,
+        "\n<details><summary>Every pair</summary>\n\nW⁺: rank sum of the trials where the first solver's \
+         validation RMS position error is the larger; a run without a result counts as worse than any; \
+         ties (results equal to six significant digits) are dropped.\n"
+    );
+    header(
+        out,
+        &["first", "second", "pairs", "W⁺", "W⁻", "p", "Holm p̃", "lower"],
+    );
+    for (k, &(a, b)) in pairs.iter().enumerate() {
+        let t = &tests[k];
+        row(
+            out,
+            &[
+                label(a),
+                label(b),
+                t.n.to_string(),
+                count(t.w_plus),
+                count(t.w_minus),
+                sci(t.p),
+                sci(adjusted[k]),
+                if t.n == 0 {
+                    "–".into()
+                } else {
+                    label(better(k).0)
+                },
+            ],
+        );
+    }
+    out.push_str("\n</details>\n");
 }

@@ -18,6 +18,7 @@ pub const COLUMNS: &[&str] = &[
     "iterations",
     "residual_evaluations",
     "jacobian_evaluations",
+    "effort",
     "initial_cost",
     "final_cost",
     "reference_cost",
@@ -38,6 +39,7 @@ pub const COLUMNS: &[&str] = &[
     "parameter_error",
     "parameter_error_length",
     "parameter_error_angle",
+    "parameter_error_fisher",
     "parameter_norm",
 ];
 
@@ -74,6 +76,9 @@ pub fn write(c: &Comparison, timing: bool) -> Result<Vec<u8>, String> {
             record.map_or(String::new(), |x| x.iterations.to_string()),
             record.map_or(String::new(), |x| x.residual_evaluations.to_string()),
             record.map_or(String::new(), |x| x.jacobian_evaluations.to_string()),
+            record.map_or(String::new(), |x| {
+                crate::compare::metrics::record_effort(x).to_string()
+            }),
             number(record.map(|x| x.initial_cost)),
             number(record.map(|x| x.final_cost)),
             number(Some(reference.cost)),
@@ -94,6 +99,7 @@ pub fn write(c: &Comparison, timing: bool) -> Result<Vec<u8>, String> {
             number(r.parameter_error.map(|p| p.total)),
             number(r.parameter_error.map(|p| p.length)),
             number(r.parameter_error.map(|p| p.angle)),
+            number(r.parameter_error.and_then(|p| p.fisher)),
             number(record.map(|x| x.parameters.iter().map(|v| v * v).sum::<f64>().sqrt())),
         ];
         if timing {
