@@ -261,7 +261,7 @@ pub struct ModelArgs {
     pub loss_scale: Option<f64>,
     /// Add the compliance c of every revolute and prismatic joint that carries a mass
     /// (names m3.c, arm_3_joint.c; docs/model.md): the joint deflects by c·τ under the
-    /// gravity load τ of the masses after it (mass/com keys, URDF <inertial>, --payload).
+    /// gravity load τ of the masses after it (mass/com keys, URDF `<inertial>`, --payload).
     #[arg(long)]
     pub compliance: bool,
     /// Gravity and payload of the compliance model.

@@ -213,31 +213,24 @@ fn mrr1_hard_shows_the_thesis_contrasts() {
     assert!(md.contains("| `linear:category=1` | 0/4 |"), "{md}");
 }
 
-fn simulate(dir: &Path) {
-    let o = mrrcal(&[
-        "simulate",
-        "--robot",
-        "mrr1",
-        "--poses",
-        "30",
-        "--noise-pos",
-        "1e-5",
-        "--noise-rot",
-        "1e-5",
-        "--seed",
-        "5",
-        "--out",
-        dir.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{}", stderr(&o));
-}
-
 #[test]
 fn user_files_with_and_without_truth() {
     let dir = tempfile::tempdir().unwrap();
-    simulate(dir.path());
-    let f = |n: &str| dir.path().join(n).to_str().unwrap().to_string();
-    let (data, validation, truth) = (f("data.csv"), f("validation.csv"), f("truth.toml"));
+    let sim = common::simulate(
+        "mrr1",
+        dir.path(),
+        &[
+            "--poses",
+            "30",
+            "--noise-pos",
+            "1e-5",
+            "--noise-rot",
+            "1e-5",
+            "--seed",
+            "5",
+        ],
+    );
+    let (data, validation, truth) = (sim.data, sim.validation, sim.truth);
     let base = [
         "--robot",
         "mrr1",

@@ -616,19 +616,18 @@ fn simulate_at_a_plan_measures_at_its_postures() {
     let plan = dir.path().join("plan.csv");
     std::fs::write(&plan, "q1,q2,q3,q4,q5,q6\n10,20,30,40,50,60\n-5,0,15,0,-90,1\n").unwrap();
     let out = dir.path().join("sim");
-    ok(mrrcal(&[
-        "simulate",
-        "--robot",
+    common::simulate(
         "arm6",
-        "--kind",
-        "position",
-        "--at",
-        plan.to_str().unwrap(),
-        "--validation-poses",
-        "3",
-        "--out",
-        out.to_str().unwrap(),
-    ]));
+        &out,
+        &[
+            "--kind",
+            "position",
+            "--at",
+            plan.to_str().unwrap(),
+            "--validation-poses",
+            "3",
+        ],
+    );
     let data = std::fs::read_to_string(out.join("data.csv")).unwrap();
     let rows: Vec<Vec<f64>> = data
         .lines()

@@ -94,7 +94,7 @@ struct AnalysisJson<'a> {
 
 /// σ̂ of `prepared`'s problem from `calibrate`'s fit of it: the same problem with the
 /// parameters the data cannot see held fixed (as `calibrate` fixes them), solved by
-/// [`FIT_SOLVER`] from x = 0 under the setup's loss; σ̂² = ‖r‖² / (m − rank) of the
+/// `lm` (`FIT_SOLVER`) from x = 0 under the setup's loss; σ̂² = ‖r‖² / (m − rank) of the
 /// plain residual at the result, rank = the free parameters left (full rank by
 /// construction), as [`crate::calibration_run::uncertainty`] computes it for `calibrate`.
 pub fn estimate_noise(prepared: &Prepared) -> Result<NoiseEstimate, CliError> {

@@ -17,7 +17,6 @@ use plotters::coord::combinators::IntoLogRange;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 
-/// The calibration report's plots, in this module's style (`calibrate --report`).
 pub mod calibration;
 
 /// Plot size in pixels.

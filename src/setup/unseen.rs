@@ -26,6 +26,12 @@ pub struct UnseenParameter {
 /// arm6 distance data it left the fit 5× above the noise floor (0.083 against
 /// 0.018 mm on validation), because a redundancy at the nominal geometry is first
 /// order only, and the better-conditioned choice absorbs the second-order remainder.
+/// Tried again with classes frame/tool, offsets, lengths, other angles on every kind
+/// but distances: the held-out error on the TIAGo sessions and on arm6 was the same to
+/// 1 µm, but MRR-1's module corrections carried over to a reassembled robot
+/// (`calibrate --from`, tests/reconfiguration.rs) much worse — 6.0 mm before
+/// re-identification against 10.5 mm nominal, where the best-conditioned choice keeps it
+/// below half — so the order stays as it is.
 /// Joint compliances come last: a compliance whose load barely varies over the
 /// postures is redundant with its joint's offset (and any that geometry can explain is
 /// geometry), so it is the compliance that is fixed, "redundant with m3.ds".
