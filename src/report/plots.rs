@@ -58,6 +58,123 @@ fn tick(v: f64) -> String {
 enum Mark {
     Line(RGBColor),
     Dashed,
+    /// Series s of a comparison plot, drawn as [`draw_series_styled`] draws it.
+    Series(usize),
+}
+
+/// The dash patterns of the comparison plots' series in order (dash, gap in pixels;
+/// `None` solid): with a marker shape each, so that curves lying on each other (`lm`,
+/// `linear` and `qp` often reach the same costs at the same efforts) stay apart where
+/// colour alone would hide all but the last drawn.
+const DASHES: [Option<(u32, u32)>; 4] = [None, Some((10, 5)), Some((3, 4)), Some((16, 4))];
+
+/// Marker shapes, cycled with the series index: eight, so that the eight default
+/// solvers each have their own, and filled shapes alternate with open ones so that one
+/// drawn over another at the same point leaves both visible.
+#[derive(Debug, Clone, Copy)]
+enum Marker {
+    Circle,
+    Triangle,
+    Square,
+    Cross,
+    Diamond,
+    Ring,
+    OpenSquare,
+    OpenDiamond,
+}
+
+const MARKERS: [Marker; 8] = [
+    Marker::Circle,
+    Marker::Triangle,
+    Marker::Square,
+    Marker::Cross,
+    Marker::Diamond,
+    Marker::Ring,
+    Marker::OpenSquare,
+    Marker::OpenDiamond,
+];
+
+/// Markers per curve (spread along it, shifted by the series index so that coincident
+/// curves do not put theirs on the same spot).
+const MARKERS_PER_CURVE: usize = 7;
+
+/// Size of a marker in pixels.
+const MARKER_SIZE: i32 = 4;
+
+/// Draw the markers of series `s` at `points` on a chart (`draw_series`) or a
+/// drawing area (`draw`), one arm per shape so that the element types stay concrete.
+macro_rules! draw_markers {
+    ($target:expr, $s:expr, $points:expr, $method:ident) => {{
+        let col = colour($s);
+        let size = MARKER_SIZE;
+        let points = $points;
+        match MARKERS[$s % MARKERS.len()] {
+            Marker::Circle => draw_markers!(@each $target, $method, points.map(|p| Circle::new(p, size, col.filled()))),
+            Marker::Triangle => {
+                draw_markers!(@each $target, $method, points.map(|p| TriangleMarker::new(p, size + 1, col.filled())))
+            }
+            Marker::Square => draw_markers!(@each $target, $method, points.map(|p| {
+                EmptyElement::at(p) + Rectangle::new([(-size, -size), (size, size)], col.filled())
+            })),
+            Marker::Cross => {
+                draw_markers!(@each $target, $method, points.map(|p| Cross::new(p, size + 1, col.stroke_width(2))))
+            }
+            Marker::Diamond => draw_markers!(@each $target, $method, points.map(|p| {
+                let r = size + 1;
+                EmptyElement::at(p) + Polygon::new(vec![(0, -r), (r, 0), (0, r), (-r, 0)], col.filled())
+            })),
+            Marker::Ring => {
+                draw_markers!(@each $target, $method, points.map(|p| Circle::new(p, size + 2, col.stroke_width(2))))
+            }
+            Marker::OpenSquare => draw_markers!(@each $target, $method, points.map(|p| {
+                EmptyElement::at(p) + Rectangle::new([(-size - 1, -size - 1), (size + 1, size + 1)], col.stroke_width(2))
+            })),
+            Marker::OpenDiamond => draw_markers!(@each $target, $method, points.map(|p| {
+                let r = size + 2;
+                EmptyElement::at(p)
+                    + PathElement::new(vec![(0, -r), (r, 0), (0, r), (-r, 0), (0, -r)], col.stroke_width(2))
+            })),
+        }
+    }};
+    (@each $target:expr, draw_series, $elements:expr) => {
+        $target.draw_series($elements).map(|_| ()).map_err(err)
+    };
+    (@each $target:expr, draw, $elements:expr) => {
+        $elements.into_iter().try_for_each(|e| $target.draw(&e)).map_err(err)
+    };
+}
+
+/// Draw series `s` through `points` on `chart`: its colour, its dash pattern
+/// ([`DASHES`]) and [`MARKERS_PER_CURVE`] markers along it.
+fn draw_series_styled<'a, CT>(
+    chart: &mut ChartContext<'_, SVGBackend<'a>, CT>,
+    s: usize,
+    points: &[(f64, f64)],
+) -> Result<(), String>
+where
+    CT: CoordTranslate<From = (f64, f64)>,
+{
+    let style = colour(s).stroke_width(2);
+    match DASHES[s % DASHES.len()] {
+        None => chart
+            .draw_series(LineSeries::new(points.iter().copied(), style))
+            .map(|_| ()),
+        Some((dash, gap)) => chart
+            .draw_series(DashedLineSeries::new(points.iter().copied(), dash, gap, style))
+            .map(|_| ()),
+    }
+    .map_err(err)?;
+    if points.len() > 1 {
+        let step = (points.len() / MARKERS_PER_CURVE).max(1);
+        let offset = (s * step / 3) % step;
+        draw_markers!(
+            chart,
+            s,
+            points.iter().copied().skip(offset).step_by(step),
+            draw_series
+        )?;
+    }
+    Ok(())
 }
 
 /// Draw the legend entries down the area `area`.
@@ -80,6 +197,24 @@ fn legend<DB: DrawingBackend>(
                     ))
                     .map_err(err)?;
                 }
+            }
+            Mark::Series(s) => {
+                let style = colour(*s).stroke_width(2);
+                match DASHES[s % DASHES.len()] {
+                    None => area
+                        .draw(&PathElement::new(vec![(x, y), (x + 24, y)], style))
+                        .map_err(err)?,
+                    Some((dash, gap)) => {
+                        let mut at = 0;
+                        while at < 24 {
+                            let end = (at + dash as i32).min(24);
+                            area.draw(&PathElement::new(vec![(x + at, y), (x + end, y)], style))
+                                .map_err(err)?;
+                            at = end + gap as i32;
+                        }
+                    }
+                }
+                draw_markers!(area, *s, std::iter::once((x + 12, y)), draw)?;
             }
         }
         area.draw(&Text::new(
@@ -175,16 +310,14 @@ pub fn convergence(c: &Comparison, level: usize, title: &str) -> Result<String, 
             chart
                 .draw_series(std::iter::once(Polygon::new(outline, col.mix(0.15).filled())))
                 .map_err(err)?;
-            chart
-                .draw_series(LineSeries::new(
-                    band.budgets
-                        .iter()
-                        .zip(&band.median)
-                        .map(|(b, v)| (x(*b), clamp(*v))),
-                    col.stroke_width(2),
-                ))
-                .map_err(err)?;
-            entries.push((c.solvers[s].label.clone(), Mark::Line(col)));
+            let median: Vec<(f64, f64)> = band
+                .budgets
+                .iter()
+                .zip(&band.median)
+                .map(|(b, v)| (x(*b), clamp(*v)))
+                .collect();
+            draw_series_styled(&mut chart, s, &median)?;
+            entries.push((c.solvers[s].label.clone(), Mark::Series(s)));
         }
         if let Some(r) = reference.filter(|r| r.is_finite() && *r > 0.0) {
             chart
@@ -233,7 +366,6 @@ pub fn ecdf(c: &Comparison, level: usize, title: &str) -> Result<String, String>
             .map_err(err)?;
         for s in 0..c.solvers.len() {
             let e = c.ecdf(level, s);
-            let col = colour(s);
             let mut points = vec![(1.0, e.fraction_at(1))];
             let mut last = points[0].1;
             for (at, fraction) in e.steps() {
@@ -245,10 +377,8 @@ pub fn ecdf(c: &Comparison, level: usize, title: &str) -> Result<String, String>
                 last = fraction;
             }
             points.push((max as f64, last));
-            chart
-                .draw_series(LineSeries::new(points, col.stroke_width(2)))
-                .map_err(err)?;
-            entries.push((c.solvers[s].label.clone(), Mark::Line(col)));
+            draw_series_styled(&mut chart, s, &points)?;
+            entries.push((c.solvers[s].label.clone(), Mark::Series(s)));
         }
         legend(&right, &entries)?;
         root.present().map_err(err)?;
