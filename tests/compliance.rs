@@ -233,6 +233,11 @@ fn a_geometric_simulation_gives_compliances_indistinguishable_from_zero() {
     for (name, estimate, se) in &identified {
         assert!(estimate.abs() <= 3.0 * se, "{name}: {estimate:e} (σ {se:e})");
         assert!(*se < 1e-4, "{name}: σ {se:e}: the data see it");
+        // c ≥ 0 holds in the fit itself (active set), so the written robot is the
+        // fitted one.
+        assert!(*estimate >= 0.0, "{name}: {estimate:e}");
+        let module: usize = name[1..name.len() - 2].parse().unwrap();
+        assert_eq!(robot.modules[module - 1].compliance, *estimate, "{name}");
     }
     assert!(robot.modules.iter().all(|m| m.compliance >= 0.0));
 }
