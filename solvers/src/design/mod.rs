@@ -369,10 +369,7 @@ impl Candidates {
                 }
                 let own = self.gains(criterion, &base, &[s])[0];
                 let gains = self.gains(criterion, &base, &free);
-                let best = argmax(&gains);
-                let tolerance = SWAP_TOLERANCE * gains[best].abs().max(own.abs());
-                if gains[best] > own + tolerance {
-                    let j = free[best];
+                if let Some(j) = better_swap(own, &gains, &free) {
                     in_set[s] = false;
                     in_set[j] = true;
                     chosen[slot] = j;
@@ -471,10 +468,7 @@ impl Candidates {
                 let Some((own, gains)) = self.swap_gains(&current, s, &free) else {
                     continue;
                 };
-                let best = argmax(&gains);
-                let tolerance = SWAP_TOLERANCE * gains[best].abs().max(own.abs());
-                if gains[best] > own + tolerance {
-                    let j = free[best];
+                if let Some(j) = better_swap(own, &gains, &free) {
                     in_set[s] = false;
                     in_set[j] = true;
                     chosen[slot] = j;
@@ -531,6 +525,15 @@ fn product(a: &Matrix, transpose_a: bool, b: &Matrix) -> Matrix {
 }
 
 /// The index of the largest value (the first of equals; NaN never wins).
+/// The free candidate (of `free`, with `gains`) that replaces a chosen one of gain
+/// `own`: the best, when it beats `own` by more than [`SWAP_TOLERANCE`] relative —
+/// Fedorov's exchange rule, shared by both exchange passes.
+fn better_swap(own: f64, gains: &[f64], free: &[usize]) -> Option<usize> {
+    let best = argmax(gains);
+    let tolerance = SWAP_TOLERANCE * gains[best].abs().max(own.abs());
+    (gains[best] > own + tolerance).then(|| free[best])
+}
+
 fn argmax(values: &[f64]) -> usize {
     let mut best = 0;
     for (i, v) in values.iter().enumerate() {
