@@ -32,6 +32,7 @@ pub mod commands;
 pub mod compare;
 pub mod error;
 pub mod inputs;
+pub mod noise;
 pub mod output;
 pub mod report;
 pub mod setup;

@@ -276,6 +276,83 @@ fn user_files_with_and_without_truth() {
     );
 }
 
+/// The number after `prefix` on the first line of `md` that holds it.
+fn number_after(md: &str, prefix: &str) -> f64 {
+    let at = md.find(prefix).unwrap_or_else(|| panic!("no '{prefix}' in {md}")) + prefix.len();
+    let text: String = md[at..]
+        .chars()
+        .take_while(|c| c.is_ascii_digit() || ".e-+".contains(*c))
+        .collect();
+    text.parse()
+        .unwrap_or_else(|_| panic!("'{text}' after '{prefix}'"))
+}
+
+#[test]
+fn user_files_without_a_noise_level_use_the_fits_sigma_hat() {
+    let dir = tempfile::tempdir().unwrap();
+    let sigma = 1e-5;
+    let sim = common::simulate(
+        "mrr1",
+        dir.path(),
+        &[
+            "--poses",
+            "30",
+            "--noise-pos",
+            "1e-5",
+            "--noise-rot",
+            "1e-5",
+            "--seed",
+            "5",
+        ],
+    );
+    let base = [
+        "--robot",
+        "mrr1",
+        "--data",
+        sim.data.as_str(),
+        "--validation",
+        sim.validation.as_str(),
+        "--solvers",
+        "lm",
+        "--no-timing",
+    ];
+    compare(dir.path(), "estimated", &base);
+    let estimated = std::fs::read_to_string(dir.path().join("estimated.md")).unwrap();
+    let mut stated_args = base.to_vec();
+    stated_args.extend(["--noise-pos", "1e-5", "--noise-rot", "1e-5"]);
+    compare(dir.path(), "stated", &stated_args);
+    let stated = std::fs::read_to_string(dir.path().join("stated.md")).unwrap();
+
+    // σ̂ from the residuals: 180 rows, 18 − unseen parameters; within 10 % of the truth.
+    assert!(
+        estimated.contains("estimated from the residuals of a lm fit"),
+        "{estimated}"
+    );
+    let sigma_hat = number_after(&estimated, "): σ_pos = ");
+    assert!((sigma_hat / sigma - 1.0).abs() < 0.1, "σ̂ = {sigma_hat:e}");
+    assert!(
+        stated.contains("σ_pos = 1.0000e-5 m, σ_rot = 1.0000e-5 rad, as stated"),
+        "{stated}"
+    );
+    // The bound is linear in σ: the predicted validation RMS scales by σ̂/σ, and is no
+    // longer the 0 it was before σ̂ was used.
+    let prefix = "- predicted RMS position error of the calibrated model on ";
+    let rms = |md: &str| {
+        let line = md
+            .lines()
+            .find(|l| l.starts_with(prefix))
+            .unwrap_or_else(|| panic!("{md}"));
+        number_after(line, ": ")
+    };
+    let (from_estimate, from_stated) = (rms(&estimated), rms(&stated));
+    assert!(from_stated > 0.0 && from_estimate > 0.0);
+    assert!(
+        (from_estimate / from_stated - sigma_hat / sigma).abs() < 1e-3,
+        "{from_estimate:e} / {from_stated:e} against σ̂/σ = {}",
+        sigma_hat / sigma
+    );
+}
+
 #[test]
 fn a_run_time_refusal_is_a_failed_run_not_a_crash() {
     let dir = tempfile::tempdir().unwrap();

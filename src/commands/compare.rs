@@ -19,13 +19,13 @@ use crate::compare::study_file::{self, StudyDefinition};
 use crate::compare::{jobs, run_jobs, run_study, trial, Comparison, Job};
 use crate::error::CliError;
 use crate::inputs::read_text;
+use crate::noise::assumed_noise;
 use crate::output::Outputs;
 use crate::report::{Report, RunCard};
 use crate::setup::{prepare, Inputs, Knowledge, RobotSource};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use mrrcal_problems::measurement::MeasurementKind;
-use mrrcal_problems::simulate::Noise;
 use mrrcal_solvers::problem::Residuals;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -79,7 +79,8 @@ pub struct CompareArgs {
     /// Override the study's identification poses per trial.
     #[arg(long)]
     pub poses: Option<usize>,
-    /// Override the study's position noise σ (m); for user files, the noise assumed by the identifiability analysis.
+    /// Override the study's position noise σ (m); for user files, the noise assumed by the
+    /// identifiability analysis (default: --sigma-pos, else σ̂ estimated from the residuals of an lm fit).
     #[arg(long)]
     pub noise_pos: Option<f64>,
     /// Override the study's rotation noise σ (rad); for user files, as --noise-pos.
@@ -221,6 +222,11 @@ fn resolve_studies(args: &CompareArgs, definition: Option<&StudyDefinition>) -> 
                 columns: args.columns.options()?,
             };
             let prepared = prepare(&inputs, &model)?;
+            let noise = assumed_noise(
+                noise_pos.or(model.weights.sigma_position),
+                noise_rot.or(model.weights.sigma_rotation),
+                &prepared,
+            )?;
             let truth = args
                 .truth
                 .as_deref()
@@ -235,10 +241,7 @@ fn resolve_studies(args: &CompareArgs, definition: Option<&StudyDefinition>) -> 
                 source: Source::Files(Box::new(FileInstance {
                     prepared,
                     truth,
-                    noise: Noise {
-                        position: noise_pos.unwrap_or(0.0),
-                        rotation: noise_rot.unwrap_or(0.0),
-                    },
+                    noise,
                 })),
                 model,
                 trials: args.trials.unwrap_or(1),
@@ -534,6 +537,13 @@ pub fn run_card(
                     Some(v) => format!("`{}`: {} measurements", v.name, v.measurements.len()),
                     None => "none given: the identification data stand in (accuracy is not held-out)".into(),
                 },
+            );
+            put(
+                "noise",
+                format!(
+                    "{} (for the Cramér–Rao analysis and the Fisher-metric parameter error)",
+                    f.noise.describe(f.prepared.measured.kind)
+                ),
             );
             put(
                 "truth",

@@ -51,6 +51,7 @@
 //! `derive_seed(trial seed, 2)`. All solvers see the same instance, start and seed.
 
 use crate::compare::solvers::{DefaultOption, SolverSpec};
+use crate::noise::AssumedNoise;
 use crate::setup::{ModelSpec, Prepared};
 use mrrcal_problems::measurement::MeasurementKind;
 use mrrcal_problems::robot::Robot;
@@ -84,8 +85,9 @@ pub struct FileInstance {
     pub prepared: Prepared,
     /// The true robot, if given.
     pub truth: Option<Robot>,
-    /// Measurement noise assumed for the identifiability analysis.
-    pub noise: Noise,
+    /// Measurement noise assumed for the identifiability analysis: stated, or σ̂
+    /// estimated from the residuals of a fit.
+    pub noise: AssumedNoise,
 }
 
 /// Where a study's instances come from.
@@ -128,7 +130,7 @@ impl Study {
     pub fn noise(&self) -> Noise {
         match &self.source {
             Source::Simulated(d) => d.noise,
-            Source::Files(f) => f.noise,
+            Source::Files(f) => f.noise.noise,
         }
     }
 }

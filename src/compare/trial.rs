@@ -245,7 +245,7 @@ fn instance(study: &Study, trial: usize) -> Result<Instance, CliError> {
                         x,
                         &validation,
                         prepared.setup.loss,
-                        files.noise,
+                        files.noise.noise,
                     )?)
                 }
             };
