@@ -255,8 +255,8 @@ pub struct ModelArgs {
     #[arg(long, value_name = "LOSS")]
     pub loss: Option<String>,
     /// Scale S of the robust loss, in the residual's units (metres under unit weights):
-    /// residuals well below S count as in least squares. Default: 1.4826·MAD of the
-    /// measurements' residual norms at the start.
+    /// residuals well below S count as in least squares. Default: σ̂·√χ²(k, 0.99), σ̂ a
+    /// robust noise estimate from fits under the loss (docs/statistics.md).
     #[arg(long, value_name = "S", requires = "loss")]
     pub loss_scale: Option<f64>,
     /// Add the compliance c of every revolute and prismatic joint that carries a mass

@@ -1,7 +1,8 @@
 //! Robust loss (docs/statistics.md, "Robust loss"), through the `mrrcal` binary: on
 //! arm6 pose data (σ = 1e-5) with 5 % of the rows given 20 mm gross errors, the robust
 //! fit's validation RMS stays within 10 % of the clean fit's and the plain fit's does
-//! not; on clean data every loss is no worse than least squares (within 5 %).
+//! not, at a given scale and at the default one (from a robust σ̂); on clean data every
+//! loss is no worse than least squares (within 5 %).
 
 mod common;
 
@@ -97,15 +98,22 @@ fn robust_loss_resists_gross_errors_and_costs_nothing_on_clean_data() {
         .find(|d| d["setting"] == "loss")
         .unwrap();
     assert_eq!(decision["value"], "cauchy, scale 1.0000e-4");
-    // The default scale (1.4826·MAD at the start) is of the nominal model's error,
-    // millimetres here: far better than least squares, short of a scale near σ.
-    let (default_scale, run) = fit(p, "bad.csv", &["--loss", "cauchy"]);
-    let scale = run["setup"]["loss"]["scale"].as_f64().unwrap();
-    assert!(scale > 1e-4, "default scale {scale:e}");
-    assert!(
-        default_scale < 0.1 * plain,
-        "default-scale cauchy {default_scale:e} vs plain {plain:e}"
-    );
+    // The default scale comes from a robust σ̂ of fits under the loss (median of the
+    // squared block norms over median χ²₆): σ̂ within 10 % of σ despite the bad rows, the
+    // scale σ̂·√χ²(6, 0.99) ≈ 4.1 σ, and every loss as good as the clean fit.
+    for loss in ["cauchy", "huber", "soft-l1"] {
+        let (default_scale, run) = fit(p, "bad.csv", &["--loss", loss]);
+        let scale = run["setup"]["loss"]["scale"].as_f64().unwrap();
+        let sigma_hat = scale / 16.812f64.sqrt();
+        assert!(
+            (sigma_hat / 1e-5 - 1.0).abs() < 0.1,
+            "{loss}: default scale {scale:e}"
+        );
+        assert!(
+            default_scale < 1.1 * clean,
+            "default-scale {loss} {default_scale:e} vs clean {clean:e}"
+        );
+    }
     // Clean data: no loss is worse than least squares by more than 5 %.
     for loss in ["huber", "soft-l1", "cauchy"] {
         for scale in [None, Some("1e-4")] {

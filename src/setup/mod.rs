@@ -32,7 +32,8 @@ use mrrcal_problems::io::measurements_csv::ReadOptions;
 use mrrcal_problems::measurement::{Dataset, MeasurementKind};
 use mrrcal_problems::robot::Robot;
 use mrrcal_problems::three_point::{to_pose_dataset, RotationFit, ThreePointMethod};
-use mrrcal_solvers::problem::robust::mad_scale;
+use mrrcal_solvers::options::OptionMap;
+use mrrcal_solvers::problem::robust::{inlier_scale, mad_scale, robust_sigma};
 use mrrcal_solvers::problem::{Blocks, Loss, Residuals, ScaledLoss, Vector};
 use reassemble::reassemble;
 use serde::Serialize;
@@ -348,8 +349,8 @@ pub fn prepare_problem(
     Ok((problem, setup))
 }
 
-/// The loss of `spec` with its scale: given, or 1.4826·MAD of the measurements'
-/// residual norms ‖rᵢ‖/√k at the start x = 0 (docs/statistics.md, "Robust loss").
+/// The loss of `spec` with its scale: given, or [`default_scale`]
+/// (docs/statistics.md, "Robust loss").
 fn robust_loss(
     problem: &CalibrationProblem,
     spec: LossSpec,
@@ -358,27 +359,9 @@ fn robust_loss(
     if spec.loss == Loss::Linear {
         return Ok(None);
     }
-    let rows = problem.rows_per_measurement();
     let (scale, reason) = match spec.scale {
         Some(s) => (s, "given (--loss, --loss-scale)".to_string()),
-        None => {
-            let start = problem
-                .residuals(&Vector::zeros(problem.layout().len()))
-                .map_err(|e| CliError::Usage(format!("--loss {}: {e}", spec.loss)))?;
-            let s = mad_scale(&start, rows).ok_or_else(|| {
-                CliError::Usage(format!(
-                    "--loss {}: the residuals at the start have no spread to take a scale from; give --loss-scale",
-                    spec.loss
-                ))
-            })?;
-            (
-                s,
-                format!(
-                    "given (--loss); scale 1.4826·MAD of the {} measurements' residual norms ‖rᵢ‖/√{rows} at the start",
-                    problem.num_blocks()
-                ),
-            )
-        }
+        None => default_scale(problem, spec.loss)?,
     };
     let loss =
         ScaledLoss::new(spec.loss, scale).map_err(|e| CliError::Usage(format!("--loss-scale: {e}")))?;
@@ -389,6 +372,69 @@ fn robust_loss(
         spec.loss
     ));
     Ok(Some(loss))
+}
+
+/// The default scale of `loss` on `problem`, from a robust estimate of the noise: an
+/// `lm` fit from x = 0 under `loss` at the start's scale S₀ (1.4826·MAD of the
+/// measurements' residual norms ‖rᵢ‖/√k at x = 0, of the size of the nominal model's
+/// error), then σ̂ = √(median ‖rᵢ‖² / median χ²ₖ) of the fit's residual blocks
+/// ([`robust_sigma`]) and S = σ̂ √χ²ₖ,₀.₉₉ ([`inlier_scale`]), the bound below which
+/// 99 % of inlier blocks stay; refitted at S until S settles. When the first fit fails,
+/// S₀ is kept and the reason says so. Returns the scale and the reason recorded in the setup.
+fn default_scale(problem: &CalibrationProblem, loss: Loss) -> Result<(f64, String), CliError> {
+    let rows = problem.rows_per_measurement();
+    let blocks = problem.num_blocks();
+    let zero = Vector::zeros(problem.layout().len());
+    let start = problem
+        .residuals(&zero)
+        .map_err(|e| CliError::Usage(format!("--loss {loss}: {e}")))?;
+    let start_scale = mad_scale(&start, rows).ok_or_else(|| {
+        CliError::Usage(format!(
+            "--loss {loss}: the residuals at the start have no spread to take a scale from; give --loss-scale"
+        ))
+    })?;
+    let at_start =
+        format!("1.4826·MAD of the {blocks} measurements' residual norms ‖rᵢ‖/√{rows} at the start");
+    // σ̂ of a fit under the loss at `scale`, None when the fit fails.
+    let sigma_at = |scale: f64| {
+        let preliminary = ScaledLoss::new(loss, scale).ok()?;
+        let record = select::solve(problem, Some(preliminary), "lm", &OptionMap::default(), &zero, 1).ok()?;
+        let r = record.is_usable().then(|| {
+            problem
+                .residuals(&Vector::from_column_slice(&record.parameters))
+                .ok()
+        })??;
+        robust_sigma(&r, rows)
+    };
+    // A fit at a scale far above the noise still feels the bad rows (huber and soft-l1
+    // pull with a constant force), which inflates σ̂: refit at the new scale until it
+    // settles (within 10 %), at most `ROUNDS` fits.
+    const ROUNDS: usize = 4;
+    let mut fitted: Option<(f64, f64, usize)> = None;
+    let mut scale = start_scale;
+    for round in 1..=ROUNDS {
+        let Some(sigma) = sigma_at(scale) else { break };
+        let next = inlier_scale(sigma, rows);
+        fitted = Some((sigma, next, round));
+        let settled = (next / scale - 1.0).abs() < 0.1;
+        scale = next;
+        if settled {
+            break;
+        }
+    }
+    Ok(match fitted {
+        Some((sigma, scale, rounds)) => (
+            scale,
+            format!(
+                "given (--loss); scale σ̂·√χ²({rows}, 0.99) with σ̂ = {sigma:.4e} = √(median ‖rᵢ‖² / median χ²({rows})) \
+                 of lm fits under {loss} ({rounds} rounds, the first at {at_start}, {start_scale:.4e})"
+            ),
+        ),
+        None => (
+            start_scale,
+            format!("given (--loss); scale {at_start} (the preliminary fit for σ̂ failed)"),
+        ),
+    })
 }
 
 impl ModelSpec {

@@ -145,8 +145,8 @@ impl Default for WeightSpec {
 pub struct LossSpec {
     /// The loss; `linear` is ordinary least squares.
     pub loss: Loss,
-    /// The scale S in the residual's units; `None`: 1.4826·MAD of the block norms at
-    /// the start ([`mrrcal_solvers::problem::robust::mad_scale`]).
+    /// The scale S in the residual's units; `None`: a robust estimate of the noise
+    /// from a preliminary fit (`default_scale` in `crate::setup`).
     pub scale: Option<f64>,
 }
 

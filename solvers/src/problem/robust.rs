@@ -173,6 +173,68 @@ pub fn mad_scale(r: &Vector, rows: usize) -> Option<f64> {
     (s.is_finite() && s > 0.0).then_some(s)
 }
 
+/// The χ² quantiles the robust scale uses.
+#[derive(Debug, Clone, Copy)]
+enum ChiSquareQuantile {
+    /// The median, p = 0.5.
+    Median,
+    /// The inlier bound of [`inlier_scale`], p = 0.99.
+    Inlier,
+}
+
+impl ChiSquareQuantile {
+    /// The standard normal quantiles z_p and z_(1+p)/2 of this p.
+    fn normal_quantiles(self) -> (f64, f64) {
+        match self {
+            ChiSquareQuantile::Median => (0.0, 0.674_489_750_196_081_7),
+            ChiSquareQuantile::Inlier => (2.326_347_874_040_841, 2.575_829_303_548_901),
+        }
+    }
+
+    /// The quantile of χ²ₖ: exact at k = 1 (χ²₁,ₚ = z²_(1+p)/2), else the Wilson–Hilferty
+    /// cube-root approximation χ²ₖ,ₚ ≈ k (1 − 2/(9k) + z_p √(2/(9k)))³ (Wilson & Hilferty
+    /// 1931; for these p within 1.5 % of the exact quantiles from k = 2 on, closer as k grows).
+    fn of(self, k: usize) -> f64 {
+        let (z, z_two_sided) = self.normal_quantiles();
+        if k == 1 {
+            return z_two_sided * z_two_sided;
+        }
+        let c = 2.0 / (9.0 * k as f64);
+        k as f64 * (1.0 - c + z * c.sqrt()).powi(3)
+    }
+}
+
+/// A robust σ from residual blocks of `rows` rows each: σ̂² = median ‖rᵢ‖² / median χ²ₖ.
+/// For Gaussian rows of standard deviation σ, ‖rᵢ‖²/σ² ~ χ²ₖ, so σ̂ is consistent for
+/// σ, and like the median it ignores up to half of the blocks however far off they are
+/// (at k = 1 it is the classic median |rᵢ| / 0.6745). None when it is zero or not finite.
+pub fn robust_sigma(r: &Vector, rows: usize) -> Option<f64> {
+    let mut squares: Vec<f64> = r
+        .as_slice()
+        .chunks(rows)
+        .map(|b| b.iter().map(|v| v * v).sum::<f64>())
+        .collect();
+    if squares.is_empty() || squares.iter().any(|x| !x.is_finite()) {
+        return None;
+    }
+    squares.sort_by(f64::total_cmp);
+    let n = squares.len();
+    let median = if n % 2 == 1 {
+        squares[n / 2]
+    } else {
+        0.5 * (squares[n / 2 - 1] + squares[n / 2])
+    };
+    let s = (median / ChiSquareQuantile::Median.of(rows)).sqrt();
+    (s.is_finite() && s > 0.0).then_some(s)
+}
+
+/// The loss scale that keeps 99 % of inlier blocks in the loss's quadratic region: with
+/// noise σ per row, an inlier's ‖rᵢ‖² is σ²χ²ₖ, and S = σ √χ²ₖ,₀.₉₉ (2.6σ for k = 1,
+/// 3.4σ for k = 3, 4.1σ for k = 6) puts s = ‖rᵢ‖²/S² ≤ 1 for 99 % of them.
+pub fn inlier_scale(sigma: f64, rows: usize) -> f64 {
+    sigma * ChiSquareQuantile::Inlier.of(rows).sqrt()
+}
+
 /// Problem `P` under a robust loss on its blocks of `rows` consecutive residuals
 /// ([module docs](self)).
 #[derive(Debug, Clone)]
@@ -322,6 +384,71 @@ impl<P: Jacobian> LinearModelSource for Robust<P> {
 mod tests {
     use super::*;
     use crate::problem::finite_difference_jacobian;
+
+    /// The χ² quantiles against exact values (k = 2: −2 ln(1 − p); the others from
+    /// Abramowitz & Stegun Table 26.8), and σ̂ of Gaussian blocks, clean and with a third
+    /// of them far off.
+    #[test]
+    fn robust_sigma_is_consistent_and_ignores_far_blocks() {
+        for (k, median, q99) in [
+            (1, 0.454_936, 6.634_897),
+            (2, 1.386_294, 9.210_340),
+            (3, 2.365_974, 11.344_867),
+            (6, 5.348_121, 16.811_894),
+            (9, 8.342_833, 21.665_994),
+        ] {
+            let m = ChiSquareQuantile::Median.of(k);
+            let q = ChiSquareQuantile::Inlier.of(k);
+            let tolerance = if k == 1 { 1e-6 } else { 1.5e-2 };
+            assert!(
+                (m / median - 1.0).abs() < tolerance,
+                "median χ²_{k}: {m} against {median}"
+            );
+            assert!(
+                (q / q99 - 1.0).abs() < tolerance,
+                "χ²_{k},0.99: {q} against {q99}"
+            );
+        }
+        use rand::SeedableRng;
+        use rand_distr::{Distribution, StandardNormal};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        for rows in [1, 3, 6] {
+            let blocks = 10_000;
+            let sigma = 2e-5;
+            let r = Vector::from_iterator(
+                rows * blocks,
+                (0..rows * blocks).map(|i| {
+                    let z: f64 = StandardNormal.sample(&mut rng);
+                    // Every third block 1000 σ off.
+                    sigma * z + if (i / rows) % 3 == 0 { 1000.0 * sigma } else { 0.0 }
+                }),
+            );
+            let clean = Vector::from_iterator(
+                rows * blocks,
+                r.iter().enumerate().map(|(i, v)| {
+                    if (i / rows) % 3 == 0 {
+                        v - 1000.0 * sigma
+                    } else {
+                        *v
+                    }
+                }),
+            );
+            let of_clean = robust_sigma(&clean, rows).unwrap();
+            assert!(
+                (of_clean / sigma - 1.0).abs() < 0.05,
+                "k = {rows}: clean σ̂ {of_clean:e}"
+            );
+            // A third of the blocks far off moves the median to the 3/4 quantile of the
+            // inliers: σ̂ grows, but stays of the noise's size, not of the 1000 σ.
+            let of_corrupted = robust_sigma(&r, rows).unwrap();
+            assert!(
+                of_corrupted < 2.0 * sigma,
+                "k = {rows}: corrupted σ̂ {of_corrupted:e}"
+            );
+        }
+        assert_eq!(robust_sigma(&Vector::zeros(6), 3), None);
+        assert!((inlier_scale(1.0, 1) - 6.635f64.sqrt()).abs() < 0.02);
+    }
 
     /// ρ′ and ρ″ of every loss against central differences of ρ, ρ(s) ≈ s near 0,
     /// and huber continuous at s = 1.
