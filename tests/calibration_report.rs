@@ -11,7 +11,7 @@
 
 mod common;
 
-use common::{assert_bad_input, files_in, json, mrrcal, ok, simulate, with_gross_errors};
+use common::{assert_bad_input, files_in, json, mrrcal, simulate, with_gross_errors};
 use std::fs;
 use std::path::Path;
 
@@ -29,26 +29,22 @@ const SECTIONS: [&str; 9] = [
 
 const PLOTS: [&str; 3] = ["cal-errors.svg", "cal-joints.svg", "cal-parameters.svg"];
 
-/// `calibrate` MRR-1 on `data` (validation `validation`) with the report in `dir`.
+/// `calibrate` MRR-1 on `data` (validation `validation`) with the report `cal.md` and
+/// the outputs `cal.toml`, `cal.json` in `dir`; its stdout.
 fn calibrate(data: &str, validation: &str, dir: &Path, extra: &[&str]) -> String {
-    let (out, report, run) = (dir.join("cal.toml"), dir.join("cal.md"), dir.join("run.json"));
+    let report = dir.join("cal.md");
     let mut args = vec![
-        "calibrate",
         "--robot",
         "mrr1",
         "--data",
         data,
         "--validation",
         validation,
-        "--out",
-        out.to_str().unwrap(),
-        "--json",
-        run.to_str().unwrap(),
         "--report",
         report.to_str().unwrap(),
     ];
     args.extend_from_slice(extra);
-    ok(mrrcal(&args))
+    common::calibrate_json(dir, "cal", &args).0
 }
 
 #[test]
@@ -78,9 +74,9 @@ fn the_report_has_every_section_and_the_run_records_numbers() {
             "cal-errors.svg",
             "cal-joints.svg",
             "cal-parameters.svg",
+            "cal.json",
             "cal.md",
-            "cal.toml",
-            "run.json"
+            "cal.toml"
         ]
     );
     let md = fs::read_to_string(out.join("cal.md")).unwrap();
@@ -105,7 +101,7 @@ fn the_report_has_every_section_and_the_run_records_numbers() {
     }
 
     // The numbers are the run record's.
-    let record = json(out.join("run.json"));
+    let record = json(out.join("cal.json"));
     let mm = |v: &serde_json::Value| format!("{:.4}", v.as_f64().unwrap() * 1e3);
     let deg = |v: &serde_json::Value| format!("{:.4}", v.as_f64().unwrap().to_degrees());
     for (set, label) in [
@@ -260,7 +256,7 @@ fn the_model_selection_table_is_the_run_records() {
         .split("## Model selection (cross-validation)")
         .nth(1)
         .unwrap_or_else(|| panic!("no model selection: {md}"));
-    let record = json(out.join("run.json"));
+    let record = json(out.join("cal.json"));
     let candidates = record["setup"]["cross_validation"]["candidates"]
         .as_array()
         .unwrap();

@@ -6,7 +6,7 @@
 
 mod common;
 
-use common::{assert_bad_input, json, mrrcal, ok};
+use common::{assert_bad_input, mrrcal};
 
 /// Simulated arm6 pose data and validation poses in `dir`, and a copy of the data with
 /// 20 mm added to x of 3 of its 60 rows (5 %).
@@ -36,27 +36,19 @@ fn data(dir: &std::path::Path) {
 
 /// Calibrate `data` with `extra` options; the validation RMS position after, and the JSON.
 fn fit(dir: &std::path::Path, data: &str, extra: &[&str]) -> (f64, serde_json::Value) {
-    let d = |name: &str| dir.join(name).to_str().unwrap().to_string();
+    let (data, validation) = (dir.join(data), dir.join("sim/validation.csv"));
     let mut args = vec![
-        "calibrate".to_string(),
-        "--robot".into(),
-        "arm6".into(),
-        "--frame".into(),
-        "known".into(),
-        "--data".into(),
-        d(data),
-        "--validation".into(),
-        d("sim/validation.csv"),
-        "--out".into(),
-        d("cal.toml"),
-        "--json".into(),
-        d("run.json"),
-        "--force".into(),
+        "--robot",
+        "arm6",
+        "--frame",
+        "known",
+        "--data",
+        data.to_str().unwrap(),
+        "--validation",
+        validation.to_str().unwrap(),
     ];
-    args.extend(extra.iter().map(|s| s.to_string()));
-    let args: Vec<&str> = args.iter().map(String::as_str).collect();
-    ok(mrrcal(&args));
-    let run = json(d("run.json"));
+    args.extend_from_slice(extra);
+    let (_, run) = common::calibrate_json(dir, "cal", &args);
     let rms = run["validation"]["after"]["rms_position"].as_f64().unwrap();
     (rms, run)
 }

@@ -4,7 +4,7 @@
 
 mod common;
 
-use common::{assert_bad_input, json, mrrcal, ok, simulate};
+use common::{assert_bad_input, mrrcal, simulate};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
@@ -39,10 +39,7 @@ fn calibrate(
     validation: &str,
     sigma: &[&str],
 ) -> serde_json::Value {
-    let json_path = dir.join(format!("{name}.json"));
-    let out = dir.join(format!("{name}.toml"));
     let mut args = vec![
-        "calibrate",
         "--robot",
         "arm6",
         "--frame",
@@ -51,14 +48,9 @@ fn calibrate(
         data,
         "--validation",
         validation,
-        "--out",
-        out.to_str().unwrap(),
-        "--json",
-        json_path.to_str().unwrap(),
     ];
     args.extend_from_slice(sigma);
-    ok(mrrcal(&args));
-    json(&json_path)
+    common::calibrate_json(dir, name, &args).1
 }
 
 #[test]

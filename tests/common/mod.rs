@@ -94,6 +94,24 @@ pub fn json(path: impl AsRef<Path>) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
 }
 
+/// `mrrcal calibrate ARGS --out DIR/NAME.toml --json DIR/NAME.json --force`, asserting
+/// success: its stdout and the run record. `args` name the robot, the data and any
+/// other option.
+pub fn calibrate_json(dir: &Path, name: &str, args: &[&str]) -> (String, serde_json::Value) {
+    let (out, record) = (dir.join(format!("{name}.toml")), dir.join(format!("{name}.json")));
+    let mut all = vec!["calibrate"];
+    all.extend_from_slice(args);
+    all.extend([
+        "--out",
+        out.to_str().expect("a UTF-8 path"),
+        "--json",
+        record.to_str().expect("a UTF-8 path"),
+        "--force",
+    ]);
+    let text = ok(mrrcal(&all));
+    (text, json(&record))
+}
+
 /// Copy the measurement CSV `from` to `to` with the measured x of the given lines
 /// (1-based, the header is line 1) shifted by `shift` metres: gross errors on purpose.
 /// `x_column` is x's 0-based column (after the joint columns).
