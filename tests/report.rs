@@ -298,6 +298,7 @@ fn fixed_comparison() -> Comparison {
             result(1, 0, Some(ga_budget), Outcome::Budget),
             result(1, 1, None, Outcome::Error),
         ],
+        seed: 1,
     }
 }
 
@@ -398,6 +399,19 @@ fn markdown_report_matches_its_snapshot() {
         report.file_names().convergence,
         vec!["fixture-convergence.svg".to_string()]
     );
+    // Bootstrap over the two trials: a resample has k = 0, 1, 2 of ga's one success
+    // with probability ¼, ½, ¼, so the 95 % intervals span the extremes: rate [0, 1],
+    // aRT 10000/k in [5000, ∞], median of (1.2e-5, 3e-4) resampled in [1.2e-5, 3e-4].
+    assert!(
+        md.contains("| `ga` | 0.50 [0.00, 1.00] | 10000 [5000, ∞] | 1.56e-4 [1.20e-5, 3.00e-4] |"),
+        "{md}"
+    );
+    // With timing, the wall-time ECDF is drawn and linked.
+    assert_eq!(
+        report.file_names().time_ecdf,
+        vec!["fixture-time-ecdf.svg".to_string()]
+    );
+    assert!(md.contains("![Wall-time ECDF](fixture-time-ecdf.svg)"));
     snapshot("report.md", &md);
 }
 
@@ -429,6 +443,9 @@ fn drift_along_unidentifiable_directions_is_pointed_out() {
         "{drifted}"
     );
     assert!(!render(5e-3).contains("end with a median ‖Δg‖"));
+    // Without timing: one line says so, and no wall-time plot is linked.
+    assert!(drifted.contains("\nWall time was not recorded (`--no-timing`): no wall-time ECDF is drawn.\n"));
+    assert!(!drifted.contains("time-ecdf"));
 }
 
 #[test]
@@ -455,5 +472,9 @@ fn plots_are_svg_with_labels() {
         ] {
             assert!(svg.contains(label), "{label}");
         }
+    }
+    let time = plots::time_ecdf(&comparison, 0, "fixture").unwrap();
+    for label in ["\nwall time of the solve (s)\n", "\nga\n", "\nqp:upper=0.01\n"] {
+        assert!(time.contains(label), "{label}");
     }
 }

@@ -14,6 +14,7 @@
 //! the thread count.
 
 pub mod aggregate;
+pub mod bootstrap;
 pub mod metrics;
 pub mod shard;
 pub mod solvers;
@@ -43,6 +44,8 @@ pub struct Comparison {
     pub rule: SuccessRule,
     /// Every run, ordered by level, then trial, then solver.
     pub runs: Vec<RunResult>,
+    /// The study's master seed (it also seeds the report's bootstrap resamples).
+    pub seed: u64,
 }
 
 impl Comparison {
@@ -176,6 +179,7 @@ pub fn assemble(
         references,
         rule,
         runs,
+        seed: study.seed,
     }
 }
 

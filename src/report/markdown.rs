@@ -205,6 +205,68 @@ fn effort_table(out: &mut String, c: &Comparison, summaries: &[SolverSummary], c
     }
 }
 
+/// The bootstrap confidence intervals of level `level` ([`crate::compare::bootstrap`]):
+/// success rate, aRT and median validation RMS position per solver; nothing for one
+/// trial (there is nothing to resample).
+fn intervals_table(out: &mut String, c: &Comparison, level: usize) {
+    use crate::compare::bootstrap::{CONFIDENCE, RESAMPLES};
+    if c.trials < 2 {
+        return;
+    }
+    let percent = CONFIDENCE * 100.0;
+    let _ = writeln!(
+        out,
+        "\n### Confidence intervals: {}\n\n\
+         Estimate [{percent:.0} % interval] by the percentile bootstrap over trials: {RESAMPLES} resamples of the \
+         {} trials with replacement, seeded from the study seed and shared by the solvers; each statistic \
+         recomputed on every resample (aRT as effort of all runs / successes, ∞ on a resample without a \
+         success), the interval between its {:.1} % and {:.1} % quantiles.\n",
+        level_title(c.levels[level]),
+        c.trials,
+        (100.0 - percent) / 2.0,
+        (100.0 + percent) / 2.0,
+    );
+    header(
+        out,
+        &[
+            "solver",
+            "success rate",
+            "aRT (effort)",
+            "median val. RMS position (m)",
+        ],
+    );
+    let draws = c.bootstrap_draws(level);
+    for (solver, spec) in c.solvers.iter().enumerate() {
+        let i = c.intervals(level, solver, &draws);
+        let rate = |v: f64| format!("{v:.2}");
+        let art = |v: f64| count(v.round());
+        row(
+            out,
+            &[
+                format!("`{}`", spec.label),
+                format!(
+                    "{} [{}, {}]",
+                    rate(i.success_rate.estimate),
+                    rate(i.success_rate.lower),
+                    rate(i.success_rate.upper)
+                ),
+                format!(
+                    "{} [{}, {}]",
+                    art(i.art.estimate),
+                    art(i.art.lower),
+                    art(i.art.upper)
+                ),
+                format!(
+                    "{} [{}, {}]",
+                    sci(i.median_validation.estimate),
+                    sci(i.median_validation.lower),
+                    sci(i.median_validation.upper)
+                ),
+            ],
+        );
+    }
+}
+
 fn targets_table(out: &mut String, c: &Comparison, level: usize) {
     let names: Vec<String> = GAP_TARGETS.iter().map(|t| format!("{t:e}")).collect();
     let mut head = vec!["solver"];
@@ -450,6 +512,7 @@ pub fn render(report: &Report, files: &ReportFiles) -> String {
             }
         );
         summary_table(&mut out, c, &summaries, &cols);
+        intervals_table(&mut out, c, level);
         findings(&mut out, c, level, &summaries);
         let _ = writeln!(
             out,
@@ -464,12 +527,16 @@ pub fn render(report: &Report, files: &ReportFiles) -> String {
         );
         accuracy_table(&mut out, c, level, &summaries, &cols);
         drift_notes(&mut out, c, level);
+        let panels = crate::report::plots::facets(c.solvers.len()).len();
         let _ = writeln!(
             out,
             "\n### Convergence: {}\n\n![Cost against effort]({})\n\n\
              Cost ½‖r‖² of the best point found so far against effort (evals + n × Jacobians): median \
              (line) and inter-quartile range (band) over the runs; the dashed line is the median \
-             {} cost.\n\n![Runtime ECDF]({})\n\n\
+             {} cost. The large hollow ring (legend: returned) marks where each solver returned: the \
+             median over its runs of the effort used and of the final cost, which exceeds the best so far \
+             when a solver moves away from its best point (a ring at the top edge: off the axis or not \
+             finite).{}\n\n![Runtime ECDF]({})\n\n\
              Fraction of (run, target) pairs reached against effort (evals + n × Jacobians), for the \
              targets cost − f_ref ≤ 10⁻ᵏ (cost₀ − f_ref), k = 1..{}.",
             level_title(*value),
@@ -479,9 +546,37 @@ pub fn render(report: &Report, files: &ReportFiles) -> String {
             } else {
                 "reference (best run's)"
             },
+            if panels > 1 {
+                format!(
+                    " The {} solver entries are split over {panels} panels of at most {} curves, with the same \
+                     axes and each solver's colour, dash and marker in every panel (so too the ECDFs).",
+                    c.solvers.len(),
+                    crate::report::plots::MAX_SERIES
+                )
+            } else {
+                String::new()
+            },
             files.ecdf[level],
             GAP_TARGETS.len()
         );
+        match files.time_ecdf.get(level) {
+            Some(file) => {
+                let _ = writeln!(
+                    out,
+                    "\n![Wall-time ECDF]({file})\n\n\
+                     Fraction of the runs that succeeded within wall time t: success is judged on the returned \
+                     result, so a successful run counts at its whole solve time and a failed one never (the \
+                     time rule; the effort rule above counts evaluations instead). Times are the back ends' solve \
+                     wall times on the machine of the run card, runs in parallel on its threads."
+                );
+            }
+            None => {
+                let _ = writeln!(
+                    out,
+                    "\nWall time was not recorded (`--no-timing`): no wall-time ECDF is drawn."
+                );
+            }
+        }
         let _ = writeln!(
             out,
             "\nRuns that reached each target cost − f_ref ≤ t (cost₀ − f_ref), and the median effort \

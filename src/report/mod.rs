@@ -54,6 +54,8 @@ pub struct ReportFiles {
     pub convergence: Vec<String>,
     /// ECDF plot per start level.
     pub ecdf: Vec<String>,
+    /// Wall-time ECDF plot per start level, with timing (none without).
+    pub time_ecdf: Vec<String>,
     /// Per-run CSV.
     pub runs: String,
     /// Per-iteration CSV, when asked for.
@@ -61,9 +63,10 @@ pub struct ReportFiles {
 }
 
 impl Report<'_> {
-    /// File names: `STEM-convergence.svg`, `STEM-ecdf.svg` (with `-K` for level K
-    /// when there are several start levels), `STEM-runs.csv` and, with `history`,
-    /// `STEM-history.csv`.
+    /// File names: `STEM-convergence.svg`, `STEM-ecdf.svg`, with timing
+    /// `STEM-time-ecdf.svg` (each with `-K` for level K when there are several start
+    /// levels), `STEM-runs.csv` and, with `history`, `STEM-history.csv`. A plot of more
+    /// than [`plots::MAX_SERIES`] solver entries has its panels in the one file.
     pub fn file_names(&self) -> ReportFiles {
         let levels = self.comparison.levels.len();
         let name = |kind: &str, level: usize| {
@@ -76,6 +79,11 @@ impl Report<'_> {
         ReportFiles {
             convergence: (0..levels).map(|l| name("convergence", l)).collect(),
             ecdf: (0..levels).map(|l| name("ecdf", l)).collect(),
+            time_ecdf: if self.timing {
+                (0..levels).map(|l| name("time-ecdf", l)).collect()
+            } else {
+                Vec::new()
+            },
             runs: format!("{}-runs.csv", self.stem),
             history: self.history.then(|| format!("{}-history.csv", self.stem)),
         }
@@ -99,6 +107,12 @@ impl Report<'_> {
                 names.ecdf[level].clone(),
                 plots::ecdf(self.comparison, level, &self.card.title)?.into_bytes(),
             ));
+            if let Some(name) = names.time_ecdf.get(level) {
+                out.push((
+                    name.clone(),
+                    plots::time_ecdf(self.comparison, level, &self.card.title)?.into_bytes(),
+                ));
+            }
         }
         out.push((names.runs.clone(), runs_csv::write(self.comparison, self.timing)?));
         if let Some(name) = names.history {

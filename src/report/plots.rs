@@ -11,11 +11,13 @@
 //!   (run, target) pairs reached against effort, log x.
 
 use crate::compare::aggregate::{log_grid, quantiles};
+use crate::compare::metrics::Outcome;
 use crate::compare::Comparison;
 use crate::report::markdown::level_title;
 use plotters::coord::combinators::IntoLogRange;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
+use std::ops::Range;
 
 pub mod calibration;
 
@@ -26,8 +28,9 @@ const CHART_WIDTH: u32 = 780;
 /// Budgets sampled per convergence curve.
 const GRID_POINTS: usize = 120;
 
-/// Tableau 10, the solvers' colours in order (cycled).
-const PALETTE: [RGBColor; 10] = [
+/// Tableau 10 and two darker hues (indigo, olive), the solvers' colours in order
+/// (cycled), so that a study of up to 12 solver entries gives each its own.
+const PALETTE: [RGBColor; 12] = [
     RGBColor(0x4E, 0x79, 0xA7),
     RGBColor(0xF2, 0x8E, 0x2B),
     RGBColor(0xE1, 0x57, 0x59),
@@ -38,19 +41,34 @@ const PALETTE: [RGBColor; 10] = [
     RGBColor(0xFF, 0x9D, 0xA7),
     RGBColor(0xED, 0xC9, 0x48),
     RGBColor(0xBA, 0xB0, 0xAC),
+    RGBColor(0x4B, 0x3B, 0x8F),
+    RGBColor(0x7A, 0x7A, 0x10),
 ];
 
 fn colour(i: usize) -> RGBColor {
     PALETTE[i % PALETTE.len()]
 }
 
-/// Tick label of a log axis: `1e-5`, `100`, `1e4`.
+/// Tick label of a log axis, the same form on every axis whatever its span: a power
+/// of ten as `10⁻⁵`, `10⁰`, `10⁴`, another value as `2×10³` (one significant digit,
+/// plotters' log ticks being 1, 2, 5 or 1 … 9 times a power of ten).
 fn tick(v: f64) -> String {
-    if (1.0..1e4).contains(&v) && v.fract() == 0.0 {
-        format!("{v:.0}")
+    if !(v.is_finite() && v > 0.0) {
+        return format!("{v}");
+    }
+    let text = format!("{v:.0e}");
+    let (mantissa, exponent) = text.split_once('e').unwrap_or((&text, "0"));
+    let power: String = exponent
+        .chars()
+        .map(|ch| match ch {
+            '-' => '⁻',
+            d => ['⁰', '¹', '²', '³', '⁴', '⁵', '⁶', '⁷', '⁸', '⁹'][d.to_digit(10).unwrap_or(0) as usize],
+        })
+        .collect();
+    if mantissa == "1" {
+        format!("10{power}")
     } else {
-        let e = format!("{v:.0e}");
-        e.replace("e0", "").trim_end_matches('e').to_string()
+        format!("{mantissa}×10{power}")
     }
 }
 
@@ -60,6 +78,8 @@ enum Mark {
     Dashed,
     /// Series s of a comparison plot, drawn as [`draw_series_styled`] draws it.
     Series(usize),
+    /// The convergence plot's marker of the point a solver returned.
+    Returned,
 }
 
 /// The dash patterns of the comparison plots' series in order (dash, gap in pixels;
@@ -95,8 +115,32 @@ const MARKERS: [Marker; 8] = [
 ];
 
 /// Markers per curve (spread along it, shifted by the series index so that coincident
-/// curves do not put theirs on the same spot).
+/// curves do not put theirs on the same spot: [`marker_points`]).
 const MARKERS_PER_CURVE: usize = 7;
+
+/// Where series `s`'s markers go on the polyline `points` (x ascending, positive: the
+/// plots' x axes are logarithmic): [`MARKERS_PER_CURVE`] x positions evenly spaced in
+/// log x over the curve's span, shifted by the fractional part of s·φ⁻¹ (φ the golden
+/// ratio) of a spacing, so that any two series of a plot put theirs at different x even
+/// where the curves coincide; y is the curve's value at x (that of the last point at or
+/// before x, exact on the ECDFs' steps and on the convergence curves' fine grid).
+fn marker_points(points: &[(f64, f64)], s: usize) -> Vec<(f64, f64)> {
+    let (Some(first), Some(last)) = (points.first(), points.last()) else {
+        return Vec::new();
+    };
+    let (a, b) = (first.0.ln(), last.0.ln());
+    if b.partial_cmp(&a) != Some(std::cmp::Ordering::Greater) {
+        return vec![*first];
+    }
+    let shift = (s as f64 * 0.618_033_988_749_895).fract();
+    (0..MARKERS_PER_CURVE)
+        .map(|k| {
+            let x = (a + (b - a) * (k as f64 + shift) / MARKERS_PER_CURVE as f64).exp();
+            let i = points.partition_point(|p| p.0 <= x).saturating_sub(1);
+            (x, points[i].1)
+        })
+        .collect()
+}
 
 /// Size of a marker in pixels.
 const MARKER_SIZE: i32 = 4;
@@ -164,16 +208,7 @@ where
             .map(|_| ()),
     }
     .map_err(err)?;
-    if points.len() > 1 {
-        let step = (points.len() / MARKERS_PER_CURVE).max(1);
-        let offset = (s * step / 3) % step;
-        draw_markers!(
-            chart,
-            s,
-            points.iter().copied().skip(offset).step_by(step),
-            draw_series
-        )?;
-    }
+    draw_markers!(chart, s, marker_points(points, s).into_iter(), draw_series)?;
     Ok(())
 }
 
@@ -216,6 +251,20 @@ fn legend<DB: DrawingBackend>(
                 }
                 draw_markers!(area, *s, std::iter::once((x + 12, y)), draw)?;
             }
+            Mark::Returned => {
+                area.draw(&Circle::new(
+                    (x + 12, y),
+                    RETURNED_RADIUS + 1,
+                    BLACK.stroke_width(1),
+                ))
+                .map_err(err)?;
+                area.draw(&Circle::new(
+                    (x + 12, y),
+                    RETURNED_RADIUS - 1,
+                    BLACK.mix(0.5).stroke_width(3),
+                ))
+                .map_err(err)?;
+            }
         }
         area.draw(&Text::new(
             label.clone(),
@@ -249,141 +298,339 @@ fn decade_range(values: impl IntoIterator<Item = f64>) -> (f64, f64) {
     }
 }
 
-/// The convergence plot of start level `level`, titled by `title`.
-pub fn convergence(c: &Comparison, level: usize, title: &str) -> Result<String, String> {
-    let max = c.max_effort(level).max(10);
-    let budgets = log_grid(max, GRID_POINTS);
-    let bands: Vec<_> = (0..c.solvers.len()).map(|s| c.band(level, s, &budgets)).collect();
-    let reference = quantiles(c.references.iter().map(|r| r.cost)).map(|q| q.median);
-    let (lo, hi) = decade_range(
-        bands
-            .iter()
-            .flat_map(|b| b.lower.iter().chain(&b.upper).copied())
-            .chain(reference),
-    );
-    let clamp = |v: f64| if v.is_finite() { v.clamp(lo, hi) } else { hi };
+/// Most series drawn in one panel of a comparison plot; more are faceted ([`facets`]).
+pub const MAX_SERIES: usize = 6;
+
+/// The panels of `n` series: ⌈n / [`MAX_SERIES`]⌉ consecutive ranges of the series
+/// indices (one, empty, for none), their sizes differing by at most one, every series
+/// in exactly one.
+pub fn facets(n: usize) -> Vec<Range<usize>> {
+    let panels = n.div_ceil(MAX_SERIES).max(1);
+    let (base, extra) = (n / panels, n % panels);
+    let mut start = 0;
+    (0..panels)
+        .map(|k| {
+            let len = base + usize::from(k < extra);
+            start += len;
+            start - len..start
+        })
+        .collect()
+}
+
+/// The chart area of one panel: plotters' SVG drawing area.
+type Area<'a> = DrawingArea<SVGBackend<'a>, plotters::coord::Shift>;
+
+/// A plot of `n` series faceted into the panels of [`facets`], stacked vertically, each
+/// of [`SIZE`] with its legend to the right. `panel` draws the series of a range on the
+/// chart area under a caption (the plot's `caption`, with "panel k of m" when there
+/// are several) and returns its legend entries. Callers give every panel the same axis
+/// ranges, and a series keeps its index (colour, dash, marker) in whichever panel.
+fn faceted(
+    n: usize,
+    caption: &str,
+    mut panel: impl FnMut(&Area, Range<usize>, String) -> Result<Vec<(String, Mark)>, String>,
+) -> Result<String, String> {
+    let parts = facets(n);
     let mut svg = String::new();
-    let mut entries: Vec<(String, Mark)> = Vec::new();
     {
-        let root = SVGBackend::with_string(&mut svg, SIZE).into_drawing_area();
+        let root =
+            SVGBackend::with_string(&mut svg, (SIZE.0, SIZE.1 * parts.len() as u32)).into_drawing_area();
         root.fill(&WHITE).map_err(err)?;
-        let (left, right) = root.split_horizontally(CHART_WIDTH);
-        let mut chart = ChartBuilder::on(&left)
-            .caption(
-                format!("{title}: {}", level_title(c.levels[level])),
-                ("sans-serif", 22),
-            )
-            .margin(15)
-            .x_label_area_size(45)
-            .y_label_area_size(70)
-            .build_cartesian_2d((1f64..max as f64).log_scale(), (lo..hi).log_scale())
-            .map_err(err)?;
-        chart
-            .configure_mesh()
-            .x_desc("effort: residual evaluations, a Jacobian as n")
-            .y_desc("cost ½‖r‖², best so far")
-            .x_label_formatter(&|v| tick(*v))
-            .y_label_formatter(&|v| tick(*v))
-            .label_style(("sans-serif", 16))
-            .axis_desc_style(("sans-serif", 16))
-            .draw()
-            .map_err(err)?;
-        for (s, band) in bands.iter().enumerate() {
-            if band.budgets.is_empty() {
-                continue;
-            }
-            let col = colour(s);
-            let x = |b: usize| b as f64;
-            let outline: Vec<(f64, f64)> = band
-                .budgets
-                .iter()
-                .zip(&band.upper)
-                .map(|(b, v)| (x(*b), clamp(*v)))
-                .chain(
-                    band.budgets
-                        .iter()
-                        .zip(&band.lower)
-                        .rev()
-                        .map(|(b, v)| (x(*b), clamp(*v))),
-                )
-                .collect();
-            chart
-                .draw_series(std::iter::once(Polygon::new(outline, col.mix(0.15).filled())))
-                .map_err(err)?;
-            let median: Vec<(f64, f64)> = band
-                .budgets
-                .iter()
-                .zip(&band.median)
-                .map(|(b, v)| (x(*b), clamp(*v)))
-                .collect();
-            draw_series_styled(&mut chart, s, &median)?;
-            entries.push((c.solvers[s].label.clone(), Mark::Series(s)));
+        for (k, (area, range)) in root.split_evenly((parts.len(), 1)).iter().zip(&parts).enumerate() {
+            let (left, right) = area.split_horizontally(CHART_WIDTH);
+            let title = if parts.len() == 1 {
+                caption.to_string()
+            } else {
+                format!("{caption} (panel {} of {})", k + 1, parts.len())
+            };
+            let entries = panel(&left, range.clone(), title)?;
+            legend(&right, &entries)?;
         }
-        if let Some(r) = reference.filter(|r| r.is_finite() && *r > 0.0) {
-            chart
-                .draw_series(DashedLineSeries::new(
-                    vec![(1.0, clamp(r)), (max as f64, clamp(r))],
-                    6,
-                    4,
-                    BLACK.stroke_width(1),
-                ))
-                .map_err(err)?;
-            entries.push(("reference cost (median)".into(), Mark::Dashed));
-        }
-        legend(&right, &entries)?;
         root.present().map_err(err)?;
     }
     Ok(svg)
 }
 
-/// The runtime ECDF plot of start level `level`, titled by `title`.
-pub fn ecdf(c: &Comparison, level: usize, title: &str) -> Result<String, String> {
+/// Radius in pixels of the "returned" marker of the convergence plot: larger than any
+/// series marker, so that it rings the curve's end when the two coincide.
+const RETURNED_RADIUS: i32 = 10;
+
+/// The median, over the runs that started, of solver entry `solver`'s effort and final
+/// cost at `level`: where the solver returned, whatever its best point so far. A
+/// non-finite final cost counts as +∞. `None` when no run started.
+fn returned_point(c: &Comparison, level: usize, solver: usize) -> Option<(f64, f64)> {
+    let started: Vec<_> = c
+        .runs_of(level, solver)
+        .into_iter()
+        .filter_map(|r| {
+            r.run
+                .as_ref()
+                .map(|run| (r.effort() as f64, run.record.final_cost))
+        })
+        .collect();
+    let effort = quantiles(started.iter().map(|(e, _)| *e))?.median;
+    let cost = quantiles(
+        started
+            .iter()
+            .map(|(_, c)| if c.is_finite() { *c } else { f64::INFINITY }),
+    )?
+    .median;
+    Some((effort, cost))
+}
+
+/// The caption of a comparison plot of level `level`.
+fn caption(c: &Comparison, level: usize, title: &str) -> String {
+    format!("{title}: {}", level_title(c.levels[level]))
+}
+
+/// The convergence plot of start level `level`, titled by `title`: per solver the
+/// median and quartile band over runs of the best cost so far, and a hollow ring
+/// where the solver returned ([`returned_point`]), faceted by [`facets`].
+pub fn convergence(c: &Comparison, level: usize, title: &str) -> Result<String, String> {
     let max = c.max_effort(level).max(10);
-    let mut svg = String::new();
-    let mut entries: Vec<(String, Mark)> = Vec::new();
-    {
-        let root = SVGBackend::with_string(&mut svg, SIZE).into_drawing_area();
-        root.fill(&WHITE).map_err(err)?;
-        let (left, right) = root.split_horizontally(CHART_WIDTH);
-        let mut chart = ChartBuilder::on(&left)
-            .caption(
-                format!("{title}: {}", level_title(c.levels[level])),
-                ("sans-serif", 22),
-            )
-            .margin(15)
-            .x_label_area_size(45)
-            .y_label_area_size(60)
-            .build_cartesian_2d((1f64..max as f64).log_scale(), 0f64..1.0)
-            .map_err(err)?;
-        chart
-            .configure_mesh()
-            .x_desc("effort: residual evaluations, a Jacobian as n")
-            .y_desc("fraction of (run, target) pairs reached")
-            .x_label_formatter(&|v| tick(*v))
-            .label_style(("sans-serif", 16))
-            .axis_desc_style(("sans-serif", 16))
-            .draw()
-            .map_err(err)?;
-        for s in 0..c.solvers.len() {
-            let e = c.ecdf(level, s);
-            let mut points = vec![(1.0, e.fraction_at(1))];
-            let mut last = points[0].1;
-            for (at, fraction) in e.steps() {
-                if at <= 1 {
+    let budgets = log_grid(max, GRID_POINTS);
+    let bands: Vec<_> = (0..c.solvers.len()).map(|s| c.band(level, s, &budgets)).collect();
+    let returned: Vec<_> = (0..c.solvers.len())
+        .map(|s| returned_point(c, level, s))
+        .collect();
+    let reference = quantiles(c.references.iter().map(|r| r.cost)).map(|q| q.median);
+    let (lo, hi) = decade_range(
+        bands
+            .iter()
+            .flat_map(|b| b.lower.iter().chain(&b.upper).copied())
+            .chain(returned.iter().flatten().map(|p| p.1))
+            .chain(reference),
+    );
+    let clamp = |v: f64| if v.is_finite() { v.clamp(lo, hi) } else { hi };
+    faceted(
+        c.solvers.len(),
+        &caption(c, level, title),
+        |area, series, caption| {
+            let mut entries: Vec<(String, Mark)> = Vec::new();
+            let mut chart = ChartBuilder::on(area)
+                .caption(caption, ("sans-serif", 22))
+                .margin(15)
+                .x_label_area_size(45)
+                .y_label_area_size(70)
+                .build_cartesian_2d((1f64..max as f64).log_scale(), (lo..hi).log_scale())
+                .map_err(err)?;
+            chart
+                .configure_mesh()
+                .x_desc("effort: residual evaluations, a Jacobian as n")
+                .y_desc("cost ½‖r‖², best so far")
+                .x_label_formatter(&|v| tick(*v))
+                .y_label_formatter(&|v| tick(*v))
+                .label_style(("sans-serif", 16))
+                .axis_desc_style(("sans-serif", 16))
+                .draw()
+                .map_err(err)?;
+            for s in series.clone() {
+                let band = &bands[s];
+                if band.budgets.is_empty() {
                     continue;
                 }
-                points.push((at as f64, last));
-                points.push((at as f64, fraction));
-                last = fraction;
+                let x = |b: usize| b as f64;
+                let outline: Vec<(f64, f64)> = band
+                    .budgets
+                    .iter()
+                    .zip(&band.upper)
+                    .map(|(b, v)| (x(*b), clamp(*v)))
+                    .chain(
+                        band.budgets
+                            .iter()
+                            .zip(&band.lower)
+                            .rev()
+                            .map(|(b, v)| (x(*b), clamp(*v))),
+                    )
+                    .collect();
+                chart
+                    .draw_series(std::iter::once(Polygon::new(
+                        outline,
+                        colour(s).mix(0.15).filled(),
+                    )))
+                    .map_err(err)?;
             }
-            points.push((max as f64, last));
-            draw_series_styled(&mut chart, s, &points)?;
-            entries.push((c.solvers[s].label.clone(), Mark::Series(s)));
+            for s in series.clone() {
+                let band = &bands[s];
+                if band.budgets.is_empty() {
+                    continue;
+                }
+                let median: Vec<(f64, f64)> = band
+                    .budgets
+                    .iter()
+                    .zip(&band.median)
+                    .map(|(b, v)| (*b as f64, clamp(*v)))
+                    .collect();
+                draw_series_styled(&mut chart, s, &median)?;
+                entries.push((c.solvers[s].label.clone(), Mark::Series(s)));
+            }
+            for s in series.clone() {
+                if let Some((effort, cost)) = returned[s] {
+                    let at = (effort.clamp(1.0, max as f64), clamp(cost));
+                    chart
+                        .draw_series([
+                            Circle::new(at, RETURNED_RADIUS + 1, BLACK.stroke_width(1)),
+                            Circle::new(at, RETURNED_RADIUS - 1, colour(s).stroke_width(3)),
+                        ])
+                        .map_err(err)?;
+                }
+            }
+            if returned[series].iter().any(Option::is_some) {
+                entries.push(("returned (median)".into(), Mark::Returned));
+            }
+            if let Some(r) = reference.filter(|r| r.is_finite() && *r > 0.0) {
+                chart
+                    .draw_series(DashedLineSeries::new(
+                        vec![(1.0, clamp(r)), (max as f64, clamp(r))],
+                        6,
+                        4,
+                        BLACK.stroke_width(1),
+                    ))
+                    .map_err(err)?;
+                entries.push(("reference cost (median)".into(), Mark::Dashed));
+            }
+            Ok(entries)
+        },
+    )
+}
+
+/// The steps of an ECDF from `x0` to `x1` as a polyline: (x0, `start`), then at each
+/// (x, fraction) of `steps` (ascending x > x0) a vertical step, then on to x1.
+fn step_line(x0: f64, x1: f64, start: f64, steps: impl IntoIterator<Item = (f64, f64)>) -> Vec<(f64, f64)> {
+    let mut points = vec![(x0, start)];
+    let mut last = start;
+    for (at, fraction) in steps {
+        if at <= x0 {
+            continue;
         }
-        legend(&right, &entries)?;
-        root.present().map_err(err)?;
+        points.push((at, last));
+        points.push((at, fraction));
+        last = fraction;
     }
-    Ok(svg)
+    points.push((x1, last));
+    points
+}
+
+/// An ECDF panel: `series` drawn on a log x axis `x0..x1` described by `x_desc`, y
+/// the fraction described by `y_desc`; `line(s)` is series s's polyline.
+#[allow(clippy::too_many_arguments)]
+fn ecdf_panel(
+    c: &Comparison,
+    area: &Area,
+    series: Range<usize>,
+    caption: String,
+    (x0, x1): (f64, f64),
+    x_desc: &str,
+    y_desc: &str,
+    line: &dyn Fn(usize) -> Vec<(f64, f64)>,
+) -> Result<Vec<(String, Mark)>, String> {
+    let mut chart = ChartBuilder::on(area)
+        .caption(caption, ("sans-serif", 22))
+        .margin(15)
+        .x_label_area_size(45)
+        .y_label_area_size(60)
+        .build_cartesian_2d((x0..x1).log_scale(), 0f64..1.0)
+        .map_err(err)?;
+    chart
+        .configure_mesh()
+        .x_desc(x_desc)
+        .y_desc(y_desc)
+        .x_label_formatter(&|v| tick(*v))
+        .y_label_formatter(&|v| format!("{v:.1}"))
+        .label_style(("sans-serif", 16))
+        .axis_desc_style(("sans-serif", 16))
+        .draw()
+        .map_err(err)?;
+    let mut entries = Vec::new();
+    for s in series {
+        draw_series_styled(&mut chart, s, &line(s))?;
+        entries.push((c.solvers[s].label.clone(), Mark::Series(s)));
+    }
+    Ok(entries)
+}
+
+/// The runtime ECDF plot of start level `level`, titled by `title`, faceted by [`facets`].
+pub fn ecdf(c: &Comparison, level: usize, title: &str) -> Result<String, String> {
+    let max = c.max_effort(level).max(10) as f64;
+    let ecdfs: Vec<_> = (0..c.solvers.len()).map(|s| c.ecdf(level, s)).collect();
+    let line = |s: usize| {
+        let e = &ecdfs[s];
+        step_line(
+            1.0,
+            max,
+            e.fraction_at(1),
+            e.steps().into_iter().map(|(at, f)| (at as f64, f)),
+        )
+    };
+    faceted(
+        c.solvers.len(),
+        &caption(c, level, title),
+        |area, series, caption| {
+            ecdf_panel(
+                c,
+                area,
+                series,
+                caption,
+                (1.0, max),
+                "effort: residual evaluations, a Jacobian as n",
+                "fraction of (run, target) pairs reached",
+                &line,
+            )
+        },
+    )
+}
+
+/// The wall times (s) of solver entry `solver`'s successful runs at `level`, ascending:
+/// success is judged on the returned result, so a successful run reached it at its
+/// whole solve time.
+pub fn success_times(c: &Comparison, level: usize, solver: usize) -> Vec<f64> {
+    let mut times: Vec<f64> = c
+        .runs_of(level, solver)
+        .into_iter()
+        .filter(|r| r.outcome == Outcome::Success)
+        .filter_map(|r| r.run.as_ref().map(|run| run.record.solve_seconds))
+        .collect();
+    times.sort_by(f64::total_cmp);
+    times
+}
+
+/// The wall-time ECDF of start level `level`, titled by `title`: per solver, the
+/// fraction of its runs that succeeded within wall time t ([`success_times`]), log t,
+/// faceted by [`facets`].
+pub fn time_ecdf(c: &Comparison, level: usize, title: &str) -> Result<String, String> {
+    let (x0, x1) = decade_range(
+        c.runs
+            .iter()
+            .filter(|r| r.level == level)
+            .filter_map(|r| r.run.as_ref().map(|run| run.record.solve_seconds)),
+    );
+    let line = |s: usize| {
+        let runs = c.runs_of(level, s).len().max(1) as f64;
+        let times = success_times(c, level, s);
+        let below = times.iter().filter(|t| **t <= x0).count() as f64 / runs;
+        step_line(
+            x0,
+            x1,
+            below,
+            times.iter().enumerate().map(|(i, t)| (*t, (i + 1) as f64 / runs)),
+        )
+    };
+    faceted(
+        c.solvers.len(),
+        &caption(c, level, title),
+        |area, series, caption| {
+            ecdf_panel(
+                c,
+                area,
+                series,
+                caption,
+                (x0, x1),
+                "wall time of the solve (s)",
+                "fraction of runs succeeded",
+                &line,
+            )
+        },
+    )
 }
 
 /// `mrrcal design`'s plot: the predicted RMS position error (m, log scale) against K
@@ -451,10 +698,32 @@ mod tests {
 
     #[test]
     fn ticks_and_decades() {
-        assert_eq!(tick(100.0), "100");
-        assert_eq!(tick(1e-5), "1e-5");
-        assert_eq!(tick(1e5), "1e5");
+        assert_eq!(tick(100.0), "10²");
+        assert_eq!(tick(1.0), "10⁰");
+        assert_eq!(tick(1e-5), "10⁻⁵");
+        assert_eq!(tick(1e15), "10¹⁵");
+        assert_eq!(tick(2e3), "2×10³");
+        assert_eq!(tick(5e-7), "5×10⁻⁷");
         assert_eq!(decade_range([3e-9, 0.0, f64::NAN, 4e-3]), (1e-9, 1e-2));
         assert_eq!(decade_range([f64::NAN]), (1e-12, 1.0));
+    }
+
+    /// On one step curve, every series of a 12-series study puts its markers at x
+    /// positions no other series uses, each on the curve.
+    #[test]
+    fn coincident_curves_get_markers_apart() {
+        let curve = [(1.0, 0.0), (10.0, 0.0), (10.0, 0.5), (1000.0, 0.5)];
+        let mut xs: Vec<f64> = Vec::new();
+        for s in 0..12 {
+            let marks = marker_points(&curve, s);
+            assert_eq!(marks.len(), MARKERS_PER_CURVE);
+            for (x, y) in marks {
+                assert!((1.0..=1000.0).contains(&x));
+                assert_eq!(y, if x < 10.0 { 0.0 } else { 0.5 }, "{x}");
+                xs.push(x);
+            }
+        }
+        xs.sort_by(f64::total_cmp);
+        assert!(xs.windows(2).all(|w| w[1] > w[0] * 1.001), "{xs:?}");
     }
 }
