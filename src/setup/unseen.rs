@@ -1,11 +1,11 @@
 //! The free parameters the data cannot see, and the problem with them held fixed.
 
-use super::model::tool_module;
+use super::model::{tool_module, zero_offset_components};
 use mrrcal_problems::calibration::CalibrationProblem;
 use mrrcal_problems::params::ParameterLayout;
 use mrrcal_problems::robot::Robot;
-use mrrcal_solvers::identifiability::{select_identifiable, DropReason, DEFAULT_RANK_TOLERANCE};
-use mrrcal_solvers::problem::{Jacobian, Vector};
+use mrrcal_solvers::identifiability::{select_identifiable, DropReason, Selection, DEFAULT_RANK_TOLERANCE};
+use mrrcal_solvers::problem::{Jacobian, Matrix, Vector};
 
 /// A free parameter the data cannot see, and why.
 #[derive(Debug, Clone, PartialEq)]
@@ -49,6 +49,73 @@ fn preference(robot: &Robot, index: usize) -> usize {
     }
 }
 
+/// Largest unexplained part of a dropped parameter's unit-scaled column (the
+/// least-squares residual on the kept columns, [`mrrcal_solvers::identifiability::Dropped`])
+/// for its redundancy to count as exact: round-off, not a direction the data barely see.
+pub const EXACT_REDUNDANCY: f64 = 1e-10;
+
+/// A kept term may be exchanged for a joint offset only if its effect |cᵢ|·‖Jᵢ‖ in the
+/// offset's combination is at least this share of the largest term's, so the exchange
+/// cannot make the kept set much worse conditioned.
+pub const EXCHANGE_SHARE: f64 = 0.1;
+
+/// The kind of a module parameter for the exchange toward joint offsets: 0 a joint's
+/// zero offset, 1 a length (`dx`, `dy`, `dz` not an offset), 2 another angle; `None`
+/// for the frame, the tool and compliances (never exchanged).
+fn module_kind(robot: &Robot, index: usize) -> Option<usize> {
+    if index < 6 || index >= 6 + 6 * robot.modules.len() || preference(robot, index) != 1 {
+        return None;
+    }
+    let (module, component) = ((index - 6) / 6, (index - 6) % 6);
+    Some(if zero_offset_components(robot.modules[module].joint).contains(&component) {
+        0
+    } else if component < 3 {
+        1
+    } else {
+        2
+    })
+}
+
+/// One exchange toward joint offsets, or `None` when there is none to make: a dropped
+/// joint offset whose redundancy is exact ([`EXACT_REDUNDANCY`]) — its column of J is
+/// a combination Σ cᵢ·Jᵢ of kept columns at every measurement — takes the place of
+/// one of those kept terms, another angle before a length, the one of largest effect
+/// (at least [`EXCHANGE_SHARE`] of the largest). Replacing Jₖ by Σ cᵢ·Jᵢ with cₖ ≠ 0
+/// leaves the column span unchanged, so the fit, its residuals and every prediction
+/// on these postures are the same; only the names carrying the correction change, to
+/// the joint offset a controller applies (issue 11's preference order; `export-offsets`).
+/// Only for robots whose modules are named joints (a URDF chain or named TOML
+/// modules): an unnamed module chain is a modular robot whose corrections are
+/// carried to other assemblies (`calibrate --from`), where the best-conditioned
+/// choice carries over better (docs/model.md). Returns the new kept set.
+fn offset_exchange(robot: &Robot, full: &[usize], jacobian: &Matrix, selection: &Selection) -> Option<Vec<usize>> {
+    if robot.modules.iter().any(|m| m.names.name.is_none()) {
+        return None;
+    }
+    for dropped in &selection.dropped {
+        let DropReason::RedundantWith(terms) = &dropped.reason else {
+            continue;
+        };
+        if module_kind(robot, full[dropped.column]) != Some(0) || dropped.unexplained > EXACT_REDUNDANCY {
+            continue;
+        }
+        let effect = |(k, c): &(usize, f64)| c.abs() * jacobian.column(*k).norm();
+        let largest = terms.iter().map(effect).fold(0.0, f64::max);
+        let candidate = terms
+            .iter()
+            .filter(|t| effect(t) >= EXCHANGE_SHARE * largest)
+            .filter_map(|t| module_kind(robot, full[t.0]).filter(|&kind| kind > 0).map(|kind| (kind, effect(t), t.0)))
+            .max_by(|a, b| a.0.cmp(&b.0).then(a.1.total_cmp(&b.1)));
+        if let Some((_, _, replaced)) = candidate {
+            let mut kept: Vec<usize> = selection.kept.iter().copied().filter(|&k| k != replaced).collect();
+            kept.push(dropped.column);
+            kept.sort_unstable();
+            return Some(kept);
+        }
+    }
+    None
+}
+
 /// The free parameters of `problem` the data cannot see: the identifiability analysis
 /// of the Jacobian at x = 0 (QR with column pivoting of the column-scaled J in
 /// preference order, rank tolerance [`DEFAULT_RANK_TOLERANCE`], `select_identifiable`)
@@ -60,18 +127,23 @@ pub fn unseen_parameters(problem: &CalibrationProblem) -> Result<Vec<UnseenParam
     let jacobian = problem
         .jacobian(&x0)
         .map_err(|e| format!("identifiability analysis: {e}"))?;
-    let priority: Vec<usize> = layout
-        .free_indices()
-        .iter()
-        .map(|&i| preference(problem.robot(), i))
-        .collect();
-    let selection =
-        select_identifiable(&jacobian, DEFAULT_RANK_TOLERANCE, Some(&priority)).ok_or_else(|| {
-            format!(
-                "{}: the Jacobian at the start is not finite",
-                problem.dataset().name
-            )
-        })?;
+    let full: Vec<usize> = layout.free_indices().to_vec();
+    let priority: Vec<usize> = full.iter().map(|&i| preference(problem.robot(), i)).collect();
+    let not_finite = || format!("{}: the Jacobian at the start is not finite", problem.dataset().name);
+    let mut selection =
+        select_identifiable(&jacobian, DEFAULT_RANK_TOLERANCE, Some(&priority)).ok_or_else(not_finite)?;
+    // Each exchange keeps one more joint offset and never drops one, so this ends.
+    while let Some(kept) = offset_exchange(problem.robot(), &full, &jacobian, &selection) {
+        // The same selection with this kept set first: the reasons of the dropped
+        // parameters are those of the new set.
+        let first: Vec<usize> = (0..full.len()).map(|k| usize::from(!kept.contains(&k))).collect();
+        let exchanged =
+            select_identifiable(&jacobian, DEFAULT_RANK_TOLERANCE, Some(&first)).ok_or_else(not_finite)?;
+        if exchanged.kept != kept {
+            break;
+        }
+        selection = exchanged;
+    }
     if selection.kept.is_empty() {
         return Err(format!(
             "{}: the data cannot see any of the free parameters",
