@@ -22,16 +22,16 @@ pub struct UnseenParameter {
 /// — their redundancy with the first and last modules is exact (rigid transforms
 /// compose), so the modules keep only what the frame and tool cannot absorb — then
 /// every module parameter alike, chosen by the column-pivoted QR's largest norm.
-/// Preferring joint offsets among module parameters was tried and measured worse: on
-/// arm6 distance data it left the fit 5× above the noise floor (0.083 against
-/// 0.018 mm on validation), because a redundancy at the nominal geometry is first
-/// order only, and the better-conditioned choice absorbs the second-order remainder.
-/// Tried again with classes frame/tool, offsets, lengths, other angles on every kind
-/// but distances: the held-out error on the TIAGo sessions and on arm6 was the same to
-/// 1 µm, but MRR-1's module corrections carried over to a reassembled robot
+/// Preferring joint offsets among module parameters as a class of the QR was measured
+/// worse: on arm6 distance data it left the fit 5× above the noise floor (0.083
+/// against 0.018 mm on validation), because a redundancy at the nominal geometry is
+/// first order only, and the better-conditioned choice absorbs the second-order
+/// remainder; and MRR-1's module corrections carried over to a reassembled robot
 /// (`calibrate --from`, tests/reconfiguration.rs) much worse — 6.0 mm before
-/// re-identification against 10.5 mm nominal, where the best-conditioned choice keeps it
-/// below half — so the order stays as it is.
+/// re-identification against 10.5 mm nominal. The preference is therefore applied after
+/// the QR, only where it cannot change the fit ([`offset_exchange`]: exact redundancies)
+/// and only for chains of named joints; exchanging exact redundancies on MRR-1 gives the
+/// same 6.0 mm, so unnamed module chains keep the QR's choice.
 /// Joint compliances come last: a compliance whose load barely varies over the
 /// postures is redundant with its joint's offset (and any that geometry can explain is
 /// geometry), so it is the compliance that is fixed, "redundant with m3.ds".
@@ -67,13 +67,15 @@ fn module_kind(robot: &Robot, index: usize) -> Option<usize> {
         return None;
     }
     let (module, component) = ((index - 6) / 6, (index - 6) % 6);
-    Some(if zero_offset_components(robot.modules[module].joint).contains(&component) {
-        0
-    } else if component < 3 {
-        1
-    } else {
-        2
-    })
+    Some(
+        if zero_offset_components(robot.modules[module].joint).contains(&component) {
+            0
+        } else if component < 3 {
+            1
+        } else {
+            2
+        },
+    )
 }
 
 /// One exchange toward joint offsets, or `None` when there is none to make: a dropped
@@ -88,7 +90,12 @@ fn module_kind(robot: &Robot, index: usize) -> Option<usize> {
 /// modules): an unnamed module chain is a modular robot whose corrections are
 /// carried to other assemblies (`calibrate --from`), where the best-conditioned
 /// choice carries over better (docs/model.md). Returns the new kept set.
-fn offset_exchange(robot: &Robot, full: &[usize], jacobian: &Matrix, selection: &Selection) -> Option<Vec<usize>> {
+fn offset_exchange(
+    robot: &Robot,
+    full: &[usize],
+    jacobian: &Matrix,
+    selection: &Selection,
+) -> Option<Vec<usize>> {
     if robot.modules.iter().any(|m| m.names.name.is_none()) {
         return None;
     }
@@ -104,10 +111,19 @@ fn offset_exchange(robot: &Robot, full: &[usize], jacobian: &Matrix, selection: 
         let candidate = terms
             .iter()
             .filter(|t| effect(t) >= EXCHANGE_SHARE * largest)
-            .filter_map(|t| module_kind(robot, full[t.0]).filter(|&kind| kind > 0).map(|kind| (kind, effect(t), t.0)))
+            .filter_map(|t| {
+                module_kind(robot, full[t.0])
+                    .filter(|&kind| kind > 0)
+                    .map(|kind| (kind, effect(t), t.0))
+            })
             .max_by(|a, b| a.0.cmp(&b.0).then(a.1.total_cmp(&b.1)));
         if let Some((_, _, replaced)) = candidate {
-            let mut kept: Vec<usize> = selection.kept.iter().copied().filter(|&k| k != replaced).collect();
+            let mut kept: Vec<usize> = selection
+                .kept
+                .iter()
+                .copied()
+                .filter(|&k| k != replaced)
+                .collect();
             kept.push(dropped.column);
             kept.sort_unstable();
             return Some(kept);
@@ -129,7 +145,12 @@ pub fn unseen_parameters(problem: &CalibrationProblem) -> Result<Vec<UnseenParam
         .map_err(|e| format!("identifiability analysis: {e}"))?;
     let full: Vec<usize> = layout.free_indices().to_vec();
     let priority: Vec<usize> = full.iter().map(|&i| preference(problem.robot(), i)).collect();
-    let not_finite = || format!("{}: the Jacobian at the start is not finite", problem.dataset().name);
+    let not_finite = || {
+        format!(
+            "{}: the Jacobian at the start is not finite",
+            problem.dataset().name
+        )
+    };
     let mut selection =
         select_identifiable(&jacobian, DEFAULT_RANK_TOLERANCE, Some(&priority)).ok_or_else(not_finite)?;
     // Each exchange keeps one more joint offset and never drops one, so this ends.
@@ -190,7 +211,8 @@ pub fn without(problem: &CalibrationProblem, positions: &[usize]) -> Result<Cali
 pub fn fixed_note(labels: &[String]) -> String {
     format!(
         "fixed {} parameters the data cannot see (identifiability analysis of the Jacobian at the start in \
-         preference order frame and tool, then the best-seen module parameters; rank tolerance {DEFAULT_RANK_TOLERANCE:e}): {}",
+         preference order frame and tool, then the best-seen module parameters, a named joint's zero offset kept \
+         where its redundancy is exact; rank tolerance {DEFAULT_RANK_TOLERANCE:e}): {}",
         labels.len(),
         labels.join(", ")
     )
