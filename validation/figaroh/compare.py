@@ -63,7 +63,7 @@ def run_mrrcal(binary, urdf, data, extra, work, tag):
     run = json.load(open(record))["record"]
     parameters = dict(zip(run["parameter_names"], run["parameters"]))
     return {"parameters": parameters, "seconds": min(times), "urdf": patched,
-            "command": " ".join(os.path.basename(c) if c == binary else c for c in command)}
+            "command": " ".join(os.path.basename(c) if os.path.isabs(c) else c for c in command)}
 
 
 def offsets_by_joint(parameters):
