@@ -33,6 +33,9 @@ PAIRS = [  # (training, held-out): upstream's protocol version 2 roles
      "vicon/vicon_2023-09-20-1607_static_postures.csv"),
     ("optitrack/optitrack_2023-09-12-1658_static_postures.csv",
      "optitrack/optitrack_2023-09-12-1552_static_postures.csv"),
+    # the roles swapped (the other sessions are too short for the full model)
+    ("vicon/vicon_2023-09-20-1607_static_postures.csv",
+     "vicon/vicon_2023-09-20-1508_static_postures.csv"),
 ]
 MRRCAL_MODELS = [("joint-offsets", ["--model", "joint-offsets"]),
                  ("full", ["--model", "full"]),
