@@ -23,8 +23,6 @@ import sys
 import tempfile
 import time
 
-import numpy as np
-
 import score
 
 HERE = os.path.dirname(os.path.abspath(__file__))

@@ -3,11 +3,10 @@
 Usage: python figaroh_run.py URDF TRAINING.csv MODEL OUT.json
 MODEL is FIGAROH's `calibration_level`: joint_offset or full_params.
 
-Writes the identified parameters (FIGAROH's names and values) and the fit RMS.
-The world frame and the marker body are unknown (known_baseframe and
-known_tipframe False), the full pose is measured, and the cost is FIGAROH's
-default: body-frame position error weighted by 1/0.001 m and the SO(3) log of the
-orientation error weighted by 1/0.01 rad.
+Writes the identified parameters (FIGAROH's names and values), the fit RMS and
+the wall time of the fit. The world frame and the marker point are unknown
+(known_baseframe and known_tipframe False), the marker body's position is measured
+(as in FIGAROH's TIAGo configurations), and the cost is FIGAROH's default one.
 """
 
 import json
@@ -18,7 +17,6 @@ import tempfile
 import time
 import warnings
 
-import numpy as np
 import yaml
 
 CONFIG = {

@@ -79,7 +79,7 @@ def register(poses, measured):
     pq = np.array([p[1] for p in poses])
     t = np.zeros(3)
     for _ in range(50):
-        r, tx = kabsch(np.einsum("nij,j->ni", rq, t) + pq, measured)
+        r, _ = kabsch(np.einsum("nij,j->ni", rq, t) + pq, measured)
         # given R_x, t and t_x by linear least squares
         a = np.concatenate([np.einsum("ij,njk->nik", r, rq), np.repeat(np.eye(3)[None], len(rq), 0)], 2)
         b = measured - pq @ r.T
