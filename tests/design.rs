@@ -16,12 +16,12 @@ use mrrcal_problems::builtin;
 use mrrcal_problems::kinematics::Chain;
 use mrrcal_problems::measurement::{Dataset, Measurement, MeasurementKind, Observation};
 use mrrcal_problems::robot::Robot;
-use mrrcal_solvers::design::Criterion;
+use mrrcal_solvers::design::{Candidates, Criterion};
 use mrrcal_solvers::options::OptionMap;
 use mrrcal_solvers::problem::Vector;
 use nalgebra::Vector3;
 use rand::seq::index::sample;
-use rand::SeedableRng;
+use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
 
@@ -100,9 +100,9 @@ fn designed_postures_beat_random_ones_and_the_prediction_holds() {
     assert!(exchanged >= greedy, "exchange {exchanged} < greedy {greedy}");
     // The convex relaxation's certificate bounds every set of k, its rounded and
     // exchanged set included.
-    let relaxed = model.candidates.relaxation(k);
+    let relaxed = model.candidates.relaxation(Criterion::D, k).unwrap();
     let rounded = relaxed.exchanged_value.unwrap();
-    assert!(relaxed.upper_bound >= exchanged && relaxed.upper_bound >= rounded);
+    assert!(relaxed.bound >= exchanged && relaxed.bound >= rounded);
     assert!(rounded >= relaxed.rounded_value.unwrap());
     assert!(
         greedy > random_log_det,
@@ -239,7 +239,7 @@ fn measured_check(
     let validation_rows = position_jacobian(&model.problem, &validation_postures).unwrap();
     let model = with_validation_weight(model, &validation_rows).unwrap();
     let k = model.candidates.params().div_ceil(3) + extra;
-    let (set, _, _) = plan(&model.candidates, criterion, k);
+    let set = plan(&model.candidates, criterion, k).chosen;
     let predicted = predicted_rms_position(&model.candidates.information(&set), &validation_rows).unwrap();
     let chosen: Vec<Vec<f64>> = set.iter().map(|&i| candidates[i].clone()).collect();
     let (mut designed, mut random_k, mut random_2k) = (Vec::new(), Vec::new(), Vec::new());
@@ -299,6 +299,170 @@ fn measured_check_50_seeds() {
             // Measured: designed K against random 2K, 1.08 (mrr1, K = 4) to 1.36 (arm6, K = 8).
             let ratio = if name == "mrr1" && extra == 0 { 1.15 } else { 1.5 };
             assert!(m.designed <= ratio * m.random_2k, "{name}: {m:?}");
+        }
+    }
+}
+
+/// How the candidate pool of [`bounds_against_random`] is drawn.
+#[derive(Debug, Clone, Copy)]
+enum Pool {
+    /// Uniform within the joint limits.
+    Uniform,
+    /// Each joint variable at its lower limit, at its upper limit or uniform between,
+    /// with probability 1/3 each: the extremes of the joint box are well represented.
+    Extremes,
+}
+
+fn pool_postures(robot: &Robot, pool: Pool, count: usize, rng: &mut ChaCha8Rng) -> Vec<Vec<f64>> {
+    match pool {
+        Pool::Uniform => random_postures(robot, count, rng),
+        Pool::Extremes => (0..count)
+            .map(|_| {
+                robot
+                    .variable_limits()
+                    .iter()
+                    .map(|&[lo, hi]| match rng.random_range(0..3) {
+                        0 => lo,
+                        1 => hi,
+                        _ => rng.random_range(lo..=hi),
+                    })
+                    .collect()
+            })
+            .collect(),
+    }
+}
+
+/// What K postures chosen from a pool can reach, against random sets of 2K, all in
+/// the Cramér–Rao prediction (which the measured check matches within 1 %). RMS in m.
+#[derive(Debug)]
+struct Bounds {
+    k: usize,
+    /// Predicted RMS of the D plan and of the I plan (greedy + exchange, relaxation).
+    d_plan: f64,
+    i_plan: f64,
+    /// The I relaxation's certificate: no K of the pool predicts a smaller RMS.
+    i_bound: f64,
+    /// The median predicted RMS of random sets of K and of 2K postures.
+    random_k: f64,
+    random_2k: f64,
+    /// log det of the D plan, the D relaxation's upper bound for any K of the pool,
+    /// and the median log det of the random 2K sets.
+    d_log_det: f64,
+    d_bound: f64,
+    random_2k_log_det: f64,
+}
+
+/// [`Bounds`] on `robot` (full model, frame known, position, σ = 10 µm) for K = ⌈p/3⌉ +
+/// `extra` of `count` candidates drawn as `pool`, against 50 random sets of 2K (and
+/// of K) uniform postures, 200 random validation postures.
+fn bounds_against_random(robot: &Robot, pool: Pool, count: usize, extra: usize) -> Bounds {
+    const SETS: usize = 50;
+    let spec = ModelSpec::default();
+    let mut rng = ChaCha8Rng::seed_from_u64(1);
+    let mut postures = pool_postures(robot, pool, count, &mut rng);
+    let validation_postures = random_postures(robot, 200, &mut rng);
+    // The random sets' postures join the pool's in one model (the same parameters),
+    // enough for the largest K (⌈p/3⌉ + extra ≤ 6 + p/3 for p ≤ 40).
+    let most = 2 * (40usize.div_ceil(3) + extra);
+    postures.extend(random_postures(robot, SETS * most, &mut rng));
+    let model = design_model(
+        robot.clone(),
+        MeasurementKind::Position,
+        &postures,
+        &spec,
+        SIGMA,
+        SIGMA,
+    )
+    .unwrap();
+    let validation = position_jacobian(&model.problem, &validation_postures).unwrap();
+    let p = model.candidates.params();
+    let k = p.div_ceil(3) + extra;
+    assert!(2 * k <= most, "p = {p}");
+    let blocks = |range: std::ops::Range<usize>| range.map(|i| model.candidates.block(i).clone()).collect();
+    let points = (validation.nrows() / 3) as f64;
+    let candidates = Candidates::new(blocks(0..count))
+        .unwrap()
+        .with_weight(&(&validation / points.sqrt()))
+        .unwrap();
+    let rms = |c: &Candidates, set: &[usize]| {
+        predicted_rms_position(&c.information(set), &validation).unwrap_or(f64::INFINITY)
+    };
+    let (d, i) = (
+        plan(&candidates, Criterion::D, k),
+        plan(&candidates, Criterion::I, k),
+    );
+    let (d_set, i_set) = (&d.chosen, &i.chosen);
+    let randoms = Candidates::new(blocks(count..count + SETS * most)).unwrap();
+    let sets = |size: usize| (0..SETS).map(move |s| (s * most..s * most + size).collect::<Vec<_>>());
+    Bounds {
+        k,
+        d_plan: rms(&candidates, d_set),
+        i_plan: rms(&candidates, i_set),
+        i_bound: i.relaxation.as_ref().unwrap().bound.max(0.0).sqrt(),
+        random_k: median(sets(k).map(|s| rms(&randoms, &s)).collect()),
+        random_2k: median(sets(2 * k).map(|s| rms(&randoms, &s)).collect()),
+        d_log_det: candidates.value(Criterion::D, d_set).unwrap(),
+        d_bound: d.relaxation.as_ref().unwrap().bound,
+        random_2k_log_det: median(
+            sets(2 * k)
+                .map(|s| randoms.value(Criterion::D, &s).unwrap_or(f64::NEG_INFINITY))
+                .collect(),
+        ),
+    }
+}
+
+/// The bound of docs/design.md §"K designed against 2K random", fast: on mrr1 no 4 of
+/// 1000 candidates have the information (log det) of the median set of 8 random
+/// postures — the relaxation's certificate says so for every 4-subset — and the
+/// plans respect both certificates.
+#[test]
+fn on_mrr1_no_k_candidates_have_the_information_of_2k_random_postures() {
+    let b = bounds_against_random(&builtin::mrr1(), Pool::Uniform, 1000, 0);
+    assert!(
+        b.d_log_det <= b.d_bound && b.d_bound < b.random_2k_log_det,
+        "{b:?}"
+    );
+    assert!(
+        b.i_bound <= b.i_plan * (1.0 + 1e-9) && b.i_plan < b.random_k,
+        "{b:?}"
+    );
+}
+
+/// Can K designed postures do as well as 2K random ones? The I relaxation's
+/// certificate bounds the predicted RMS of every K of the pool from below; the table
+/// of docs/design.md §"K designed against 2K random". Larger and extreme pools, D and
+/// I plans. `cargo test --release --test design -- --ignored bounds --nocapture`.
+#[test]
+#[ignore]
+fn bounds_of_k_designed_against_2k_random() {
+    for (name, robot) in [("arm6", builtin::arm6()), ("mrr1", builtin::mrr1())] {
+        for extra in [0, 3] {
+            for (pool, count) in [
+                (Pool::Uniform, 1000),
+                (Pool::Uniform, 5000),
+                (Pool::Uniform, 20000),
+                (Pool::Extremes, 5000),
+            ] {
+                let b = bounds_against_random(&robot, pool, count, extra);
+                println!(
+                    "| {name} | {} | {pool:?} {count} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {:.2} | {:.2} | {:.2} |",
+                    b.k,
+                    b.d_plan * 1e6,
+                    b.i_plan * 1e6,
+                    b.i_bound * 1e6,
+                    b.random_k * 1e6,
+                    b.random_2k * 1e6,
+                    b.d_log_det,
+                    b.d_bound,
+                    b.random_2k_log_det
+                );
+                // The certificates: no plan beats its relaxation's bound.
+                assert!(b.i_bound <= b.i_plan * (1.0 + 1e-9), "{name}: {b:?}");
+                assert!(b.d_bound >= b.d_log_det - 1e-9, "{name}: {b:?}");
+                // What the table shows: no K of the pool have the information (log det)
+                // of the median set of 2K random postures.
+                assert!(b.d_bound < b.random_2k_log_det, "{name}: {b:?}");
+            }
         }
     }
 }

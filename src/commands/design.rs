@@ -629,30 +629,69 @@ fn table(rows: &[PerK]) -> String {
     out
 }
 
-/// The plan of `k` candidates: the greedy + exchange design and, for D, the convex
-/// relaxation's rounded and exchanged set as a cross-check (the better of the two is
-/// the plan). Returns the plan, the design and the relaxation.
-pub fn plan(
-    candidates: &Candidates,
-    criterion: Criterion,
-    k: usize,
-) -> (Vec<usize>, Design, Option<Relaxation>) {
-    let design = candidates.design(criterion, k);
-    let relaxation = (criterion == Criterion::D).then(|| candidates.relaxation(k));
-    let chosen = match &relaxation {
-        Some(r) if relaxation_wins(r, design.value) => r.exchanged.clone(),
-        _ => design.chosen.clone(),
-    };
-    (chosen, design, relaxation)
+/// Random K-subsets the D exchange also starts from in [`plan`], beside greedy and
+/// the relaxation's rounding: the exchange ends at a local optimum of single swaps,
+/// and other starts reach other ones (validation/figaroh-design/README.md). D only:
+/// its exchange by leverages is cheap; the others' exchange by gains is not.
+pub const RANDOM_STARTS: usize = 4;
+
+/// A plan and how it was found.
+#[derive(Debug, Clone)]
+pub struct Plan {
+    /// The chosen candidates: the best of the starts below by the criterion.
+    pub chosen: Vec<usize>,
+    /// Greedy + exchange.
+    pub design: Design,
+    /// The convex relaxation (D, A, I), rounded and exchanged.
+    pub relaxation: Option<Relaxation>,
+    /// The best value of the exchange from [`RANDOM_STARTS`] random subsets (D).
+    pub random_starts: Option<f64>,
+    /// Which start the plan is: "greedy + exchange", "relaxation" or "random start".
+    pub kept: &'static str,
 }
 
-/// Whether the relaxation's rounded and exchanged set has a larger log det than the
-/// greedy + exchange design's `greedy` (ties to greedy + exchange).
-fn relaxation_wins(r: &Relaxation, greedy: Option<f64>) -> bool {
-    match (r.exchanged_value, greedy) {
-        (Some(x), Some(g)) => x > g,
-        (Some(_), None) => true,
-        _ => false,
+/// The plan of `k` candidates: the greedy + exchange design; for D, A and I the convex
+/// relaxation's rounded and exchanged set; for D the exchange from [`RANDOM_STARTS`]
+/// random subsets (seeded by `k`, so the plan depends only on the candidates and `k`).
+/// The best by the criterion is the plan, ties to the earlier in that order.
+pub fn plan(candidates: &Candidates, criterion: Criterion, k: usize) -> Plan {
+    let design = candidates.design(criterion, k);
+    let relaxation = candidates.relaxation(criterion, k);
+    let (mut chosen, mut best, mut kept) = (design.chosen.clone(), design.value, "greedy + exchange");
+    let mut consider = |set: &[usize], value: Option<f64>, what: &'static str, best: &mut Option<f64>| {
+        if let Some(v) = value {
+            if best.is_none_or(|b| criterion.better(v, b)) {
+                (chosen, *best, kept) = (set.to_vec(), Some(v), what);
+            }
+        }
+    };
+    if let Some(r) = &relaxation {
+        consider(&r.exchanged, r.exchanged_value, "relaxation", &mut best);
+    }
+    let mut rng = ChaCha8Rng::seed_from_u64(k as u64);
+    let mut random_starts = None::<f64>;
+    let starts = if criterion == Criterion::D {
+        RANDOM_STARTS
+    } else {
+        0
+    };
+    for _ in 0..starts {
+        let start = sample(&mut rng, candidates.len(), k.min(candidates.len())).into_vec();
+        let (set, _) = candidates.exchange(criterion, &start);
+        let value = candidates.value(criterion, &set);
+        if let Some(v) = value {
+            if random_starts.is_none_or(|b| criterion.better(v, b)) {
+                random_starts = Some(v);
+            }
+        }
+        consider(&set, value, "random start", &mut best);
+    }
+    Plan {
+        chosen,
+        design,
+        relaxation,
+        random_starts,
+        kept,
     }
 }
 
@@ -802,23 +841,36 @@ pub fn run(args: &DesignArgs) -> Result<(), CliError> {
             kind.as_str(),
         ))
     })?;
-    let (chosen_set, design, relaxation) = plan(&model.candidates, criterion, poses);
+    let Plan {
+        chosen: chosen_set,
+        design,
+        relaxation,
+        random_starts,
+        kept,
+    } = plan(&model.candidates, criterion, poses);
     let relaxation_line = relaxation.as_ref().map(|r| {
+        let (value, side) = if r.criterion == Criterion::D {
+            ("log det", "upper")
+        } else {
+            ("trace", "lower")
+        };
+        let starts = random_starts.map_or(String::new(), |v| {
+            format!(
+                "; best of {RANDOM_STARTS} random starts + exchange {}",
+                num(Some(v))
+            )
+        });
         format!(
-            "convex relaxation (D): log det {} at the weights after {} multiplicative updates, \
-             upper bound for any {poses} candidates {}; rounded {}, rounded + exchange {}; \
-             greedy + exchange {} — kept the {}",
-            num(Some(r.log_det)),
+            "convex relaxation ({}): {value} {} at the weights after {} multiplicative updates, \
+             {side} bound for any {poses} candidates {}; rounded {}, rounded + exchange {}; \
+             greedy + exchange {}{starts} — kept: {kept}",
+            r.criterion.as_str().to_uppercase(),
+            num(Some(r.value)),
             r.iterations,
-            num(Some(r.upper_bound)),
+            num(Some(r.bound)),
             num(r.rounded_value),
             num(r.exchanged_value),
             num(design.value),
-            if relaxation_wins(r, design.value) {
-                "relaxation's"
-            } else {
-                "greedy + exchange's"
-            }
         )
     });
     let chosen: Vec<Vec<f64>> = chosen_set

@@ -1,32 +1,43 @@
-//! The convex relaxation of the D-optimal choice of K of N candidates, as a
-//! cross-check of the greedy + exchange design: continuous weights wᵢ in place of
-//! "chosen or not",
+//! The convex relaxation of the optimal choice of K of N candidates, as a cross-check
+//! of the greedy + exchange design and a bound on what any K of the candidates can
+//! reach: continuous weights wᵢ in place of "chosen or not", M(w) = Σ wᵢ JᵢᵀJᵢ,
 //!
-//! maximise f(w) = log det(Σ wᵢ JᵢᵀJᵢ) subject to Σ wᵢ = K, 0 ≤ wᵢ ≤ 1,
+//! - D: maximise f(w) = log det M(w),
+//! - A, I: minimise f(w) = trace(C M(w)⁻¹ Cᵀ) (A: C = I),
 //!
-//! a concave problem whose optimum f* bounds every K-subset's log det from above.
+//! subject to Σ wᵢ = K, 0 ≤ wᵢ ≤ 1: a convex problem whose optimum f* bounds every
+//! K-subset's value (from above for D, from below for A and I).
 //!
 //! # Algorithm
-//! The multiplicative algorithm for D-optimal approximate designs (Titterington 1976,
+//! The multiplicative algorithm for optimal approximate designs (Titterington 1976,
 //! "Algorithms for computing D-optimal designs on a finite design space", Conference
 //! on Information Sciences and Systems; Silvey, Titterington & Torsney 1978, "An
-//! algorithm for optimal designs on a finite design space", Comm. Statist. A 7(14)):
-//! wᵢ ← wᵢ dᵢ(w)/λ with dᵢ = trace(Jᵢ M(w)⁻¹ Jᵢᵀ), the variance function of
-//! candidate i (Σ wᵢ dᵢ = p, so λ = p/K keeps Σ wᵢ = K). The bound wᵢ ≤ 1 is held by
-//! capping: wᵢ ← min(1, wᵢ dᵢ/λ) with λ chosen so that the weights still sum to K —
-//! the bounded-design version of the update (Uciński 2005, *Optimal Measurement
-//! Methods for Distributed Parameter System Identification*, "clusterization-free"
-//! designs, whose optimality condition it reaches: dᵢ ≥ c where wᵢ = 1, dᵢ ≤ c
-//! where wᵢ = 0, dᵢ = c between).
+//! algorithm for optimal designs on a finite design space", Comm. Statist. A 7(14);
+//! Yu 2010, "Monotonic convergence of a general algorithm for computing optimal
+//! designs", Ann. Statist. 38(3)): wᵢ ← wᵢ gᵢ(w)^ρ/λ with the directional derivative
+//! gᵢ of candidate i,
+//!
+//! - D: gᵢ = trace(Jᵢ M⁻¹ Jᵢᵀ) (the variance function; Σ wᵢ gᵢ = p), ρ = 1;
+//! - A, I: gᵢ = trace(Jᵢ M⁻¹CᵀC M⁻¹ Jᵢᵀ) (Σ wᵢ gᵢ = f(w)), ρ = 1/2 (Yu 2010: monotone
+//!   for the linear criteria).
+//!
+//! The bound wᵢ ≤ 1 is held by capping: wᵢ ← min(1, wᵢ gᵢ^ρ/λ) with λ chosen so that
+//! the weights still sum to K — the bounded-design version of the update (Uciński
+//! 2005, *Optimal Measurement Methods for Distributed Parameter System
+//! Identification*, "clusterization-free" designs, whose optimality condition it
+//! reaches: gᵢ ≥ c where wᵢ = 1, gᵢ ≤ c where wᵢ = 0, gᵢ = c between).
 //!
 //! # Certificate
-//! f is concave with gradient dᵢ, so for any feasible v, f(v) ≤ f(w) + Σ (vᵢ − wᵢ) dᵢ;
-//! the largest right-hand side over the feasible set puts vᵢ = 1 on the K largest dᵢ:
+//! f is concave (D) or convex (A, I) with gradient ±gᵢ, so for any feasible v the
+//! tangent bounds f(v) by f(w) ± Σ (vᵢ − wᵢ) gᵢ; the extreme over the feasible set
+//! puts vᵢ = 1 on the K largest gᵢ. With the gap G = (sum of the K largest gᵢ) − Σ wᵢgᵢ:
 //!
-//! f* ≤ f(w) + (sum of the K largest dᵢ) − p,
+//! D: f* ≤ f(w) + G,  A, I: f* ≥ f(w) − G,
 //!
-//! a bound that holds at every iterate, whatever the convergence. The iterations stop
-//! when this gap is below [`GAP_TOLERANCE`] or after [`MAX_ITERATIONS`].
+//! bounds that hold at every iterate, whatever the convergence. The iterations stop
+//! when G is below [`GAP_TOLERANCE`] (D: in log det; A, I: relative to f) or after
+//! [`MAX_ITERATIONS`]. The ridge εI of the selection is in M(w); it makes log det
+//! larger and trace(C M⁻¹ Cᵀ) smaller, so the bounds hold for the ridge-free values.
 //!
 //! # Rounding
 //! The K candidates of largest weight (ties to the lowest index), then the Fedorov
@@ -36,8 +47,8 @@ use super::{log_det, product, Candidates, Criterion};
 use nalgebra::Cholesky;
 use rayon::prelude::*;
 
-/// The iterations stop when the duality gap (module doc) is below this (in log det:
-/// a factor e^gap on the determinant, 1e-3 → 0.1 %).
+/// The iterations stop when the duality gap G (module doc) is below this: in log det
+/// for D (a factor e^G on the determinant, 1e-3 → 0.1 %), relative to f for A and I.
 pub const GAP_TOLERANCE: f64 = 1e-3;
 
 /// At most this many multiplicative updates.
@@ -46,21 +57,24 @@ pub const MAX_ITERATIONS: usize = 300;
 /// The relaxation's result.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Relaxation {
+    /// The criterion relaxed (D, A or I).
+    pub criterion: Criterion,
     /// The weights (Σ = K, each in [0, 1]).
     pub weights: Vec<f64>,
-    /// f(w) = log det(Σ wᵢ JᵢᵀJᵢ + εI) at the weights (ε the selection's ridge).
-    pub log_det: f64,
-    /// The certificate f(w) + gap: no K-subset has a larger log det.
-    pub upper_bound: f64,
+    /// f(w) at the weights (with the selection's ridge εI in M).
+    pub value: f64,
+    /// The certificate f(w) ± G: no K-subset has a larger log det (D), a smaller
+    /// trace (A, I).
+    pub bound: f64,
     /// Multiplicative updates made.
     pub iterations: usize,
     /// The K candidates of largest weight.
     pub rounded: Vec<usize>,
-    /// The log det of `rounded` (no ridge; `None`: singular).
+    /// The criterion's value of `rounded` (no ridge; `None`: singular).
     pub rounded_value: Option<f64>,
     /// `rounded` after the exchange passes.
     pub exchanged: Vec<usize>,
-    /// The log det of `exchanged`.
+    /// The criterion's value of `exchanged`.
     pub exchanged_value: Option<f64>,
 }
 
@@ -86,9 +100,9 @@ fn capped(v: &[f64], k: f64) -> Vec<f64> {
 }
 
 impl Candidates {
-    /// The variance functions dᵢ = trace(Jᵢ M⁻¹ Jᵢᵀ) of every candidate and log det M
-    /// for M = Σ wᵢ JᵢᵀJᵢ + εI; `None` when M cannot be factored.
-    fn variance_functions(&self, weights: &[f64]) -> Option<(Vec<f64>, f64)> {
+    /// The directional derivatives gᵢ of every candidate (module doc) and f(w), for
+    /// M = Σ wᵢ JᵢᵀJᵢ + εI; `None` when M cannot be factored, or for I without a weight.
+    fn derivatives(&self, criterion: Criterion, weights: &[f64]) -> Option<(Vec<f64>, f64)> {
         let mut scaled = self.stacked.clone();
         for (i, w) in weights.iter().enumerate() {
             let (at, m) = (self.offsets[i], self.offsets[i + 1] - self.offsets[i]);
@@ -99,7 +113,29 @@ impl Candidates {
             m[(k, k)] += self.ridge;
         }
         let chol = Cholesky::new(m)?;
-        let y = product(&self.stacked, false, &chol.inverse());
+        let inverse = chol.inverse();
+        let (g, f) = match criterion {
+            Criterion::D => (inverse, log_det(&chol)),
+            Criterion::A | Criterion::I => {
+                // C M⁻¹ with C the p × p factor of the weight (A: C = I);
+                // f = trace(C M⁻¹ Cᵀ) = Σ (C M⁻¹) ∘ C.
+                let (cm, f) = match (criterion, &self.weight) {
+                    (Criterion::A, _) => {
+                        let f = inverse.trace();
+                        (inverse, f)
+                    }
+                    (_, Some(c)) => {
+                        let cm = c * inverse;
+                        let f = cm.component_mul(c).sum();
+                        (cm, f)
+                    }
+                    (_, None) => return None,
+                };
+                (product(&cm, true, &cm), f)
+            }
+            Criterion::E => return None,
+        };
+        let y = product(&self.stacked, false, &g);
         let d = (0..self.len())
             .into_par_iter()
             .map(|i| {
@@ -108,43 +144,59 @@ impl Candidates {
                     .sum()
             })
             .collect();
-        Some((d, log_det(&chol)))
+        Some((d, f))
     }
 
-    /// The relaxation of the D-optimal choice of `k` candidates (module doc), rounded
-    /// and exchanged. `k` is clamped to [1, N].
-    pub fn relaxation(&self, k: usize) -> Relaxation {
+    /// The relaxation of the choice of `k` candidates by `criterion` (module doc),
+    /// rounded and exchanged; `k` is clamped to [1, N]. `None` for E (not relaxed
+    /// here), for I without a weight, and when the uniform weights' M is singular.
+    pub fn relaxation(&self, criterion: Criterion, k: usize) -> Option<Relaxation> {
         let n = self.len();
         let k = k.clamp(1, n);
         let kf = k as f64;
+        let (sign, rho) = match criterion {
+            Criterion::D => (1.0, 1.0),
+            Criterion::A | Criterion::I => (-1.0, 0.5),
+            Criterion::E => return None,
+        };
         let mut weights = vec![kf / n as f64; n];
-        let (mut log_det, mut upper_bound, mut iterations) = (f64::NEG_INFINITY, f64::INFINITY, 0);
-        while let Some((d, f)) = self.variance_functions(&weights) {
-            let mut top = d.clone();
+        let (mut value, mut bound, mut iterations) = (f64::NAN, f64::NAN, 0);
+        while let Some((g, f)) = self.derivatives(criterion, &weights) {
+            let mut top = g.clone();
             top.sort_by(|a, b| b.total_cmp(a));
-            let p: f64 = weights.iter().zip(&d).map(|(w, d)| w * d).sum();
-            (log_det, upper_bound) = (f, f + top[..k].iter().sum::<f64>() - p);
-            if upper_bound - log_det <= GAP_TOLERANCE || iterations == MAX_ITERATIONS || k == n {
+            let along: f64 = weights.iter().zip(&g).map(|(w, g)| w * g).sum();
+            let gap = (top[..k].iter().sum::<f64>() - along).max(0.0);
+            (value, bound) = (f, f + sign * gap);
+            let scale = if criterion == Criterion::D { 1.0 } else { f.abs() };
+            if gap <= GAP_TOLERANCE * scale || iterations == MAX_ITERATIONS || k == n {
                 break;
             }
-            let v: Vec<f64> = weights.iter().zip(&d).map(|(w, d)| w * d).collect();
+            let v: Vec<f64> = weights
+                .iter()
+                .zip(&g)
+                .map(|(w, g)| w * g.max(0.0).powf(rho))
+                .collect();
             weights = capped(&v, kf);
             iterations += 1;
+        }
+        if value.is_nan() {
+            return None;
         }
         let mut order: Vec<usize> = (0..n).collect();
         order.sort_by(|&a, &b| weights[b].total_cmp(&weights[a]).then(a.cmp(&b)));
         let rounded: Vec<usize> = order[..k].to_vec();
-        let (exchanged, _) = self.exchange(Criterion::D, &rounded);
-        Relaxation {
-            rounded_value: self.value(Criterion::D, &rounded),
-            exchanged_value: self.value(Criterion::D, &exchanged),
+        let (exchanged, _) = self.exchange(criterion, &rounded);
+        Some(Relaxation {
+            criterion,
+            rounded_value: self.value(criterion, &rounded),
+            exchanged_value: self.value(criterion, &exchanged),
             weights,
-            log_det,
-            upper_bound,
+            value,
+            bound,
             iterations,
             rounded,
             exchanged,
-        }
+        })
     }
 }
 
@@ -162,7 +214,8 @@ mod tests {
         assert_eq!(capped(&[1.0, 1.0, 2.0], 2.0), vec![0.5, 0.5, 1.0]);
     }
 
-    /// The certificate bounds the exhaustive optimum, the relaxation reaches its
+    /// For D, A and I: the certificate bounds the exhaustive optimum, the relaxed
+    /// optimum is at least as good as every subset, the relaxation reaches its
     /// tolerance, and rounding + exchange comes close to the optimum.
     #[test]
     fn the_bound_holds_and_the_rounding_is_near_the_optimum() {
@@ -173,32 +226,62 @@ mod tests {
                 .map(|_| Matrix::from_fn(2, 4, |_, _| rng.random_range(-1.0..1.0)))
                 .collect(),
         )
+        .unwrap()
+        .with_weight(&Matrix::from_fn(3, 4, |_, _| rng.random_range(-1.0..1.0)))
         .unwrap();
-        let r = c.relaxation(4);
-        assert!((r.weights.iter().sum::<f64>() - 4.0).abs() < 1e-9);
-        assert!(r.weights.iter().all(|w| (0.0..=1.0).contains(w)));
-        assert!(r.upper_bound - r.log_det <= GAP_TOLERANCE, "{r:?}");
-        let mut best = f64::NEG_INFINITY;
-        for a in 0..14 {
-            for b in a + 1..14 {
-                for e in b + 1..14 {
-                    for f in e + 1..14 {
-                        best = best.max(c.value(Criterion::D, &[a, b, e, f]).unwrap());
+        for criterion in [Criterion::D, Criterion::A, Criterion::I] {
+            let r = c.relaxation(criterion, 4).unwrap();
+            // The value is the criterion of M(w) + εI, computed directly.
+            let mut m = Matrix::identity(4, 4) * c.ridge;
+            for (i, w) in r.weights.iter().enumerate() {
+                m += c.block(i).transpose() * c.block(i) * *w;
+            }
+            let direct = criterion.value(&m, c.weight.as_ref()).unwrap();
+            assert!(
+                (r.value - direct).abs() <= 1e-9 * direct.abs(),
+                "{criterion:?}: {} vs {direct}",
+                r.value
+            );
+            assert!((r.weights.iter().sum::<f64>() - 4.0).abs() < 1e-9);
+            assert!(r.weights.iter().all(|w| (0.0..=1.0).contains(w)));
+            let scale = if criterion == Criterion::D { 1.0 } else { r.value };
+            assert!((r.bound - r.value).abs() <= GAP_TOLERANCE * scale, "{r:?}");
+            let mut best = None::<f64>;
+            for a in 0..14 {
+                for b in a + 1..14 {
+                    for e in b + 1..14 {
+                        for f in e + 1..14 {
+                            let v = c.value(criterion, &[a, b, e, f]).unwrap();
+                            if best.is_none_or(|x| criterion.better(v, x)) {
+                                best = Some(v);
+                            }
+                        }
                     }
                 }
             }
+            let best = best.unwrap();
+            // The relaxed value (with the ridge) and the bound are at least as good as
+            // the best subset: for D larger, for A and I smaller.
+            let at_least = |bound: f64| !criterion.better(best, bound + 1e-9 * bound.abs().max(1.0));
+            assert!(
+                at_least(r.bound),
+                "{criterion:?}: optimum {best}, bound {}",
+                r.bound
+            );
+            assert!(
+                at_least(r.value),
+                "{criterion:?}: a subset beats the relaxed optimum"
+            );
+            let x = r.exchanged_value.unwrap();
+            assert!(!criterion.better(r.rounded_value.unwrap(), x), "{criterion:?}");
+            // Near the optimum: within 0.5 in log det, within 30 % in trace.
+            let near = if criterion == Criterion::D {
+                x >= best - 0.5
+            } else {
+                x <= 1.3 * best
+            };
+            assert!(near, "{criterion:?}: {x} vs {best}");
         }
-        assert!(
-            best <= r.upper_bound,
-            "optimum {best} above the bound {}",
-            r.upper_bound
-        );
-        assert!(best <= r.log_det + 1e-6, "a subset beats the relaxed optimum");
-        let x = r.exchanged_value.unwrap();
-        assert!(
-            x >= r.rounded_value.unwrap() - 1e-12 && x >= best - 0.5,
-            "{x} vs {best}"
-        );
     }
 
     /// Two directions, each seen by three identical candidates, K = 2: the optimum
@@ -208,11 +291,11 @@ mod tests {
     fn symmetric_case_by_hand() {
         let e = |j: usize| Matrix::from_fn(1, 2, |_, c| if c == j { 1.0 } else { 0.0 });
         let c = Candidates::new(vec![e(0), e(0), e(0), e(1), e(1), e(1)]).unwrap();
-        let r = c.relaxation(2);
+        let r = c.relaxation(Criterion::D, 2).unwrap();
         for w in &r.weights {
             assert!((w - 1.0 / 3.0).abs() < 1e-9, "{:?}", r.weights);
         }
-        assert!(r.log_det.abs() < 1e-6 && r.upper_bound >= -1e-12);
+        assert!(r.value.abs() < 1e-6 && r.bound >= -1e-12);
         assert_eq!(r.exchanged_value.map(|v| v.abs() < 1e-12), Some(true));
     }
 }
