@@ -275,7 +275,6 @@ impl Decomposition {
         let k = m.min(n);
         let negligible = negligible_columns(jacobian);
         let scales = column_scales(jacobian);
-        let par = PAR;
         let mut factored = faer::Mat::<f64>::from_fn(m, n, |i, j| {
             if negligible[j] {
                 0.0
@@ -283,24 +282,7 @@ impl Decomposition {
                 jacobian[(i, j)] / scales[j]
             }
         });
-        let block_size = qr::no_pivoting::factor::recommended_block_size::<f64>(m, n).max(1);
-        let mut coefficients = faer::Mat::<f64>::zeros(block_size, k);
-        if k > 0 {
-            let scratch = qr::no_pivoting::factor::qr_in_place_scratch::<f64>(
-                m,
-                n,
-                block_size,
-                par,
-                Default::default(),
-            );
-            qr::no_pivoting::factor::qr_in_place(
-                factored.as_mut(),
-                coefficients.as_mut(),
-                par,
-                MemStack::new(&mut MemBuffer::new(scratch)),
-                Default::default(),
-            );
-        }
+        let coefficients = qr_in_place(&mut factored);
         let r = Matrix::from_fn(k, n, |i, j| if i <= j { factored[(i, j)] } else { 0.0 });
         let householder = faer::Mat::<f64>::from_fn(m, k, |i, j| match i.cmp(&j) {
             std::cmp::Ordering::Less => 0.0,
@@ -511,6 +493,47 @@ impl Decomposition {
         }
         x
     }
+}
+
+/// Householder QR of `a` in place (faer's blocked QR, [`PAR`]): R in its upper
+/// trapezoid, the Householder vectors below; returns faer's block coefficients.
+fn qr_in_place(a: &mut faer::Mat<f64>) -> faer::Mat<f64> {
+    let (m, n) = a.shape();
+    let k = m.min(n);
+    let block_size = qr::no_pivoting::factor::recommended_block_size::<f64>(m, n).max(1);
+    let mut coefficients = faer::Mat::<f64>::zeros(block_size, k);
+    if k > 0 {
+        let scratch =
+            qr::no_pivoting::factor::qr_in_place_scratch::<f64>(m, n, block_size, PAR, Default::default());
+        qr::no_pivoting::factor::qr_in_place(
+            a.as_mut(),
+            coefficients.as_mut(),
+            PAR,
+            MemStack::new(&mut MemBuffer::new(scratch)),
+            Default::default(),
+        );
+    }
+    coefficients
+}
+
+/// The least-squares problem ‖A x − b‖ (A m×n, b m entries) compressed to n + 1 rows
+/// with the same normal equations and residual norms: the Householder QR of the
+/// augmented matrix [A b] = Q R̂ (Golub & Van Loan §5.3.3; Lawson & Hanson 1974,
+/// ch. 11) gives R̂ = [[R, c], [0, ρ]] with A = Q₁R, c = Q₁ᵀb and |ρ| = ‖b − Q₁Q₁ᵀb‖,
+/// so that ‖A x − b‖² = ‖R x − c‖² + ρ² for every x. Returns the (n + 1)×n matrix
+/// [R; 0] and the vector (c, ρ): O(mn²) work, no m-row matrix besides the copy of
+/// [A b] that is factored. `None` unless m > n + 1 (nothing to compress) and every
+/// entry is finite.
+pub fn compress_least_squares(a: &Matrix, b: &Vector) -> Option<(Matrix, Vector)> {
+    let (m, n) = a.shape();
+    if m <= n + 1 || b.len() != m || a.iter().chain(b.iter()).any(|v| !v.is_finite()) {
+        return None;
+    }
+    let mut augmented = faer::Mat::<f64>::from_fn(m, n + 1, |i, j| if j < n { a[(i, j)] } else { b[i] });
+    qr_in_place(&mut augmented);
+    let r = Matrix::from_fn(n + 1, n, |i, j| if i <= j { augmented[(i, j)] } else { 0.0 });
+    let c = Vector::from_fn(n + 1, |i, _| augmented[(i, n)]);
+    Some((r, c))
 }
 
 /// Orthonormal basis of the columns of x (n×k, full column rank, k ≤ n): the thin Q
@@ -728,5 +751,31 @@ mod tests {
         assert!(Decomposition::of(&j, 1e-8).is_none());
         let empty = Decomposition::of(&Matrix::zeros(0, 3), 1e-8).expect("finite");
         assert_eq!((empty.rank(), empty.null_space_basis().ncols()), (0, 3));
+    }
+
+    #[test]
+    fn compressed_least_squares_keeps_every_residual_norm_and_the_normal_matrix() {
+        for (m, n, rank, seed) in [(40, 6, 6, 3), (300, 18, 12, 4), (9, 7, 7, 5)] {
+            let a = random_of_rank(m, n, rank, seed);
+            let b = Vector::from_fn(m, |i, _| ((i * 7) as f64).cos());
+            let (r, c) = compress_least_squares(&a, &b).expect("tall and finite");
+            assert_eq!((r.shape(), c.len()), ((n + 1, n), n + 1));
+            assert!(
+                (0..n).all(|j| (j + 1..=n).all(|i| r[(i, j)] == 0.0)),
+                "[R; 0] upper triangular"
+            );
+            let normal = a.transpose() * &a;
+            assert!((r.transpose() * &r - &normal).norm() <= 1e-12 * normal.norm());
+            for k in 0..3 {
+                let x = Vector::from_fn(n, |j, _| ((j + k * n) as f64).sin());
+                let (full, small) = ((&a * &x - &b).norm(), (&r * &x - &c).norm());
+                assert!((full - small).abs() <= 1e-13 * full, "{m}x{n}: {full} vs {small}");
+            }
+        }
+        // Nothing to compress, or not finite.
+        assert!(compress_least_squares(&Matrix::identity(4, 3), &Vector::zeros(4)).is_none());
+        let mut a = Matrix::identity(6, 2);
+        a[(3, 1)] = f64::INFINITY;
+        assert!(compress_least_squares(&a, &Vector::zeros(6)).is_none());
     }
 }
