@@ -56,7 +56,10 @@ pub fn uncertainty(problem: &CalibrationProblem, x: &Vector, sigma_given: bool) 
         }
         (r.norm_squared() / (m - p) as f64).sqrt()
     };
-    let svd = j.svd(false, true);
+    // J = Q R: R has J's singular values and right singular vectors; its SVD is O(p³)
+    // after faer's blocked O(mp²) QR, against nalgebra's bidiagonalisation of all of J.
+    let triangle = mrrcal_solvers::linalg::compress_least_squares(&j, &r).map_or(j, |(t, _)| t);
+    let svd = triangle.svd(false, true);
     let v_t = svd.v_t?;
     let largest = svd.singular_values.max();
     let mut cov = mrrcal_solvers::problem::Matrix::zeros(p, p);
