@@ -177,7 +177,7 @@ def read_truth(path):
 
 
 # ---------------------------------------------------------------- checks of the model
-def check_model(modules, body, pry, robot, data_dir, q, model):
+def check_model(modules, body, pry, data_dir, q, model):
     """FK against `mrrcal fk` (truth robot, so x ≠ 0) and the Jacobian against central
     differences; the worst differences."""
     tb, tp = read_truth(f"{data_dir}/truth.toml")
@@ -279,7 +279,7 @@ def main():
                             "--out", d], capture_output=True, check=True)
             q, pm, Rm = load(f"{d}/data.csv", modules)
             model = Model(body, pry, q, pm, Rm)
-            fk, jac = check_model(modules, body, pry, robot, d, np.loadtxt(f"{d}/data.csv", delimiter=",", skiprows=1)[:, :modules], model)
+            fk, jac = check_model(modules, body, pry, d, np.loadtxt(f"{d}/data.csv", delimiter=",", skiprows=1)[:, :modules], model)
             reps = REPS if modules * poses <= 48 * 500 else max(3, REPS // 2)
             ms, cs = [], []
             for _ in range(reps):  # interleaved

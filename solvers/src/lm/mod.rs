@@ -2,6 +2,10 @@
 //! (Lin 2008, Eq. 1.7), through the `levenberg-marquardt` crate, a port of MINPACK's
 //! `lmder` (Moré 1978, "The Levenberg–Marquardt algorithm: implementation and theory").
 //!
+//! The crate is handed an orthogonally equivalent problem of r + 1 rows instead of the
+//! m-row one (r its parameters; `adapter.rs`, docs/performance.md): its pivoted QR is
+//! then O(r³) per Jacobian, the O(mr²) work done once by faer's blocked QR.
+//!
 //! Iterations are Jacobian evaluations: MINPACK computes one Jacobian per accepted
 //! step, and may try several trust-region steps (residual evaluations) per Jacobian.
 //! The history has one entry per Jacobian evaluation, at the iterate where it is
