@@ -89,7 +89,7 @@ pub fn row_noise(problem: &CalibrationProblem, noise_position: f64, noise_rotati
     let rows = problem.rows_per_measurement();
     let pattern: Vec<f64> = (0..rows)
         .map(|k| {
-            if problem.dataset().kind == MeasurementKind::Pose && k >= 3 {
+            if problem.dataset().kind.has_orientation() && k >= 3 {
                 noise_rotation * w.orientation
             } else {
                 noise_position * w.position
@@ -242,7 +242,9 @@ fn predict_validation(
     let (point_rows, points_per_measurement): (Vec<Vec<usize>>, usize) = match v.kind {
         MeasurementKind::Distance => (vec![vec![0]], 1),
         MeasurementKind::ThreePoint => ((0..3).map(|k| (3 * k..3 * k + 3).collect()).collect(), 3),
-        MeasurementKind::Position | MeasurementKind::Pose => (vec![(0..3).collect()], 1),
+        MeasurementKind::Position | MeasurementKind::Pose | MeasurementKind::RelativePose => {
+            (vec![(0..3).collect()], 1)
+        }
     };
     let groups = |pattern: &[Vec<usize>]| -> Vec<Vec<usize>> {
         (0..count)
@@ -271,7 +273,7 @@ fn predict_validation(
             count * points_per_measurement
         )),
     }
-    if v.kind == MeasurementKind::Pose {
+    if v.kind.has_orientation() {
         match mean_group_variance(id, g, &jacobian, &groups(&[(3..6).collect()])) {
             Some(mean) => {
                 report.predicted_validation_rms_orientation = Some(mean.sqrt());

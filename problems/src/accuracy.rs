@@ -14,11 +14,13 @@ pub struct Accuracy {
     /// Measurements compared.
     pub count: usize,
     /// RMS of the position error norms ‖p − p_m‖ (m); for three-point data over
-    /// every sphere centre, for distance data the distance errors |d − d_m|.
+    /// every sphere centre, for distance data the distance errors |d − d_m|, for
+    /// relative poses ‖R_aᵀ(p_b − p_a) − d‖.
     pub rms_position: f64,
     /// Largest position error (m).
     pub max_position: f64,
-    /// RMS of the orientation error angles ∠(R R_mᵀ) (rad), pose data only.
+    /// RMS of the orientation error angles ∠(R R_mᵀ) (rad), pose and relative-pose
+    /// (∠(R_aᵀR_b R_Pᵀ)) data only.
     pub rms_orientation: Option<f64>,
     /// Largest orientation error (rad), pose data only.
     pub max_orientation: Option<f64>,
@@ -80,6 +82,17 @@ pub fn errors_under(robot: &Robot, dataset: &Dataset, gravity: &Gravity) -> Vec<
                         .abs()],
                     orientation: None,
                 },
+                Observation::RelativePose {
+                    q_b,
+                    position,
+                    rotation,
+                } => {
+                    let relative = chain.loaded_tip(q_b, gravity).in_frame_of(&tip);
+                    MeasurementError {
+                        position: vec![(relative.position - position).norm()],
+                        orientation: Some(rotation_angle(&(relative.rotation * rotation.transpose()))),
+                    }
+                }
             }
         })
         .collect()

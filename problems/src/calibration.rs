@@ -9,6 +9,7 @@
 //! | pose | w₁(p − p_m), w₂·log(R R_mᵀ) (rotation vector of the orientation error) |
 //! | three-point | w₁(p + R t_k − m_k), k = 1..3 (the nine measured coordinates) |
 //! | distance | w₁(‖p(q_a) − p(q_b)‖ − d) (Eq. 7.12) |
+//! | relative-pose | w₁(R_aᵀ(p_b − p_a) − d), w₂·log(R_aᵀR_b R_Pᵀ) (the second Eq. 7.12) |
 //!
 //! w₁, w₂ are the weights of Eq. 5.4. The analytic Jacobian generalises Eq. 4.3b to
 //! every joint type, to PRY angles that are not zero (through Φ, Eq. 4.25) and to the
@@ -17,6 +18,13 @@
 //! `t_j = Rᵢ e_c, ω_j = 0`, and for Δθ `t_j = 0, ω_j = Rᵢ₋₁ Φ(θ_s,i) e_c` about the
 //! joint's origin `o_j = pᵢ₋₁`. The rotation rows use the inverse left Jacobian of
 //! SO(3), so the Jacobian is exact, not a small-error approximation.
+//!
+//! Relative pose (thesis §7.4, the second Eq. 7.12): the modelled pose of tip B in the
+//! frame of tip A, X_a⁻¹X_b = (R_aᵀR_b, R_aᵀ(p_b − p_a)), is compared with the known
+//! P = (R_P, d), the rotation as for the pose kind. A parameter moving the tips by
+//! δp_a, δp_b and turning them by ω_a, ω_b changes the relative position by
+//! `R_aᵀ(δp_b − δp_a − ω_a × (p_b − p_a))` and turns the relative rotation (on the
+//! left) by `R_aᵀ(ω_b − ω_a)`: a base error, the same motion of both tips, cancels.
 //!
 //! Joint compliance (docs/model.md, [`crate::gravity`]): when a compliance is free or
 //! the robot has one, every configuration q is evaluated at q + C(x)·τ(q), with the
@@ -27,7 +35,8 @@
 //!
 //! The merit function is the thesis's GA fitness (Eq. 5.3–5.4): the sum over
 //! measurements of w₁‖Δp‖₂ + w₂‖R − R_m‖₂ (spectral norm), with the distance error
-//! |Δd| (distance kind) and the mean centre error (three-point kind) for Δp.
+//! |Δd| (distance kind), the relative position error and rotation R_aᵀR_b against
+//! R_P (relative-pose kind) and the mean centre error (three-point kind) for Δp.
 
 use crate::gravity::{deflect, gravity_torques, Gravity};
 use crate::joint::JointType;
@@ -167,11 +176,11 @@ pub struct CalibrationProblem {
 struct MeasurementMotions {
     /// At q.
     a: Vec<JointMotion>,
-    /// At the second configuration q_b of a distance measurement (empty otherwise).
+    /// At the second configuration q_b of a paired measurement (empty otherwise).
     b: Vec<JointMotion>,
     /// Gravity loads at q (one per joint variable; empty when the model is rigid).
     load_a: Vec<f64>,
-    /// Gravity loads at q_b (distance measurements of a compliant model).
+    /// Gravity loads at q_b (paired measurements of a compliant model).
     load_b: Vec<f64>,
 }
 
@@ -179,10 +188,7 @@ impl MeasurementMotions {
     /// The motions at `m`'s joint values, with the loads on `chain` under `gravity`
     /// when `gravity` is given (a compliant model).
     fn of(chain: &Chain, m: &Measurement, gravity: Option<&Gravity>) -> Self {
-        let q_b = match &m.observation {
-            Observation::Distance { q_b, .. } => Some(q_b),
-            _ => None,
-        };
+        let q_b = m.observation.second_configuration();
         let loads = |q: &[f64]| gravity.map_or_else(Vec::new, |g| gravity_torques(chain, q, g));
         MeasurementMotions {
             a: chain.motions(&m.q),
@@ -196,10 +202,9 @@ impl MeasurementMotions {
     fn deflected(&self, chain: &Chain, m: &Measurement) -> Self {
         MeasurementMotions {
             a: chain.motions(&deflect(chain, &m.q, &self.load_a)),
-            b: match &m.observation {
-                Observation::Distance { q_b, .. } => chain.motions(&deflect(chain, q_b, &self.load_b)),
-                _ => Vec::new(),
-            },
+            b: m.observation
+                .second_configuration()
+                .map_or_else(Vec::new, |q_b| chain.motions(&deflect(chain, q_b, &self.load_b))),
             load_a: self.load_a.clone(),
             load_b: self.load_b.clone(),
         }
@@ -228,10 +233,7 @@ impl CalibrationProblem {
         }
         let k = robot.num_joint_variables();
         for m in &dataset.measurements {
-            let second = match &m.observation {
-                Observation::Distance { q_b, .. } => q_b.len(),
-                _ => k,
-            };
+            let second = m.observation.second_configuration().map_or(k, <[f64]>::len);
             if m.q.len() != k || second != k {
                 return Err(format!(
                     "{}: line {}: {} joint values, the robot has {k}",
@@ -251,10 +253,12 @@ impl CalibrationProblem {
         if !(axes_ok(&weights.position_axes) && axes_ok(&weights.orientation_axes)) {
             return Err("per-axis weight factors must be finite and > 0".into());
         }
-        if weights.is_anisotropic() && dataset.kind == MeasurementKind::Distance {
+        if weights.is_anisotropic() && dataset.kind.is_paired() {
             return Err(format!(
-                "{}: per-axis σ applies to positions, poses and three-point data, not to distances",
-                dataset.name
+                "{}: per-axis σ applies to positions, poses and three-point data (axes of the measurement \
+                 frame), not to {} data",
+                dataset.name,
+                dataset.kind.as_str()
             ));
         }
         if !(weights.position.is_finite() && weights.orientation.is_finite())
@@ -265,7 +269,7 @@ impl CalibrationProblem {
         }
         let rows_per_measurement = match dataset.kind {
             MeasurementKind::Position => 3,
-            MeasurementKind::Pose => 6,
+            MeasurementKind::Pose | MeasurementKind::RelativePose => 6,
             MeasurementKind::ThreePoint => 9,
             MeasurementKind::Distance => 1,
         };
@@ -445,6 +449,19 @@ impl CalibrationProblem {
                 // Distances are isotropic (checked in `new`): every factor is 1.
                 out[0] = w1.x * ((tip.position - b.position).norm() - distance);
             }
+            Observation::RelativePose {
+                position, rotation, ..
+            } => {
+                let b = chain.tip_with_motions(&motions.b);
+                // Relative poses are isotropic (checked in `new`): w1 = w₁·(1, 1, 1).
+                let relative = b.in_frame_of(&tip);
+                write3(out, 0, &((relative.position - position) * w1.x));
+                write3(
+                    out,
+                    3,
+                    &(log_so3(&(relative.rotation * rotation.transpose())) * w2.x),
+                );
+            }
         }
     }
 
@@ -591,6 +608,20 @@ impl CalibrationProblem {
                     block[column * rows] = w1.x * u.dot(&(a.point(&tip.position) - b.point(&tip_b.position)));
                 }
             }
+            Observation::RelativePose { rotation, .. } => {
+                let tip_b = self.sensitivities(chain, slots, (&motions.b, &motions.load_b), frames, sens_b);
+                let relative = tip_b.in_frame_of(&tip);
+                let jinv: Matrix3<f64> =
+                    left_jacobian_inverse(&log_so3(&(relative.rotation * rotation.transpose())));
+                let r_t = tip.rotation.transpose();
+                let d = tip_b.position - tip.position;
+                for (column, (a, b)) in sens.iter().zip(sens_b.iter()).enumerate() {
+                    let moved = a.point(&tip.position);
+                    let dp = r_t * (b.point(&tip_b.position) - moved - a.rotation.cross(&d));
+                    set3(0, column, &(dp * w1.x));
+                    set3(3, column, &(jinv * (r_t * (b.rotation - a.rotation)) * w2.x));
+                }
+            }
         }
     }
 
@@ -666,6 +697,13 @@ impl Merit for CalibrationProblem {
                     w1.x * ((tip.position - chain.tip_with_motions(&motions.b).position).norm() - distance)
                         .abs()
                 }
+                Observation::RelativePose {
+                    position, rotation, ..
+                } => {
+                    let relative = chain.tip_with_motions(&motions.b).in_frame_of(&tip);
+                    w1.x * (relative.position - position).norm()
+                        + w2 * rotation_difference_spectral_norm(&relative.rotation, rotation)
+                }
             };
         }
         Ok(total)
@@ -705,6 +743,7 @@ mod tests {
             MeasurementKind::Pose,
             MeasurementKind::ThreePoint,
             MeasurementKind::Distance,
+            MeasurementKind::RelativePose,
         ] {
             let spec = SimulationSpec {
                 kind,
@@ -743,7 +782,11 @@ mod tests {
     #[test]
     fn restricted_problem_evaluates_its_own_measurements() {
         let robot = builtin::mrr1();
-        for kind in [MeasurementKind::Pose, MeasurementKind::Distance] {
+        for kind in [
+            MeasurementKind::Pose,
+            MeasurementKind::Distance,
+            MeasurementKind::RelativePose,
+        ] {
             let spec = SimulationSpec {
                 kind,
                 poses: 6,

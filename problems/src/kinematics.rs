@@ -20,6 +20,18 @@ pub struct Pose {
     pub rotation: Matrix3<f64>,
 }
 
+impl Pose {
+    /// This pose in the frame of the pose `a`, X_a⁻¹X: (R_aᵀ(p − p_a), R_aᵀR) — the
+    /// relative pose of the second Eq. 7.12 (thesis §7.4).
+    pub fn in_frame_of(&self, a: &Pose) -> Pose {
+        let r_t = a.rotation.transpose();
+        Pose {
+            position: r_t * (self.position - a.position),
+            rotation: r_t * self.rotation,
+        }
+    }
+}
+
 /// One module of a [`Chain`], in chain order.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Link {

@@ -23,7 +23,10 @@
 //! full-pose model the measured pose of Eq. 3.50–3.53, R_m = D_f D_o⁻¹ with
 //! p_m the mean of m_k − R_m t_k (our choice: the thesis does not say how p_m is
 //! formed); distance data (§7.4) gives one row ([`RowKind::Other`]), d_m − ‖p_a − p_b‖,
-//! under the position model. The full-pose model on data without orientation
+//! under the position model; relative-pose data (§7.4, the second Eq. 7.12) give the
+//! relative position d − R_aᵀ(p_b − p_a) and, under the full-pose model, Δβ of the
+//! measured R_P against the model's R_aᵀR_b, by the same error calculation, with
+//! Jacobian rows R_aᵀ(δp_b − δp_a − ω_a × (p_b − p_a)) and R_aᵀ(ω_b − ω_a). The full-pose model on data without orientation
 //! (position or distance) cannot be built: a [`ProblemError`] (a `Setup` error of the
 //! back end).
 //!
@@ -134,6 +137,14 @@ enum Measured<'a> {
     Points([Vector3<f64>; 3]),
     /// A second joint reading and the distance between the two tips: one row.
     Distance { q_b: &'a [f64], distance: f64 },
+    /// A second joint reading and the pose of its tip in the first tip's frame:
+    /// three relative-position rows, and under the full-pose model the measured
+    /// rotation R_P with its Eq. 4.22 angles for three orientation rows.
+    RelativePose {
+        q_b: &'a [f64],
+        position: Vector3<f64>,
+        rotation: Option<(Matrix3<f64>, Vector3<f64>)>,
+    },
 }
 
 impl Measured<'_> {
@@ -151,6 +162,17 @@ impl Measured<'_> {
             ],
             Measured::Points(_) => &[Position; 9],
             Measured::Distance { .. } => &[Other],
+            Measured::RelativePose { rotation: None, .. } => &[Position; 3],
+            Measured::RelativePose {
+                rotation: Some(_), ..
+            } => &[
+                Position,
+                Position,
+                Position,
+                Orientation,
+                Orientation,
+                Orientation,
+            ],
         }
     }
 }
@@ -425,6 +447,30 @@ impl LinearModel for RobotLinearModel<'_> {
                         jacobian[(r, k)] = w1 * u.dot(&(a.point(&tip.position) - b.point(&tip_b.position)));
                     }
                 }
+                Measured::RelativePose {
+                    q_b,
+                    position,
+                    rotation,
+                } => {
+                    let tip_b = self.sensitivities(q_b, &mut frames, &mut sens_b);
+                    let relative = tip_b.in_frame_of(&tip);
+                    set_error(&mut error, r, &((position - relative.position) * w1));
+                    if let Some((r_p, angles)) = rotation {
+                        let (d_beta, mismatch) = self.orientation_error(r_p, angles, &relative.rotation);
+                        mismatches += usize::from(mismatch);
+                        set_error(&mut error, r + 3, &(d_beta * w2));
+                    }
+                    let r_t = tip.rotation.transpose();
+                    let d = tip_b.position - tip.position;
+                    for (k, (a, b)) in sens.iter().zip(&sens_b).enumerate() {
+                        let dp =
+                            r_t * (b.point(&tip_b.position) - a.point(&tip.position) - a.rotation.cross(&d));
+                        set3(&mut jacobian, r, k, &(dp * w1));
+                        if rotation.is_some() {
+                            set3(&mut jacobian, r + 3, k, &(r_t * (b.rotation - a.rotation) * w2));
+                        }
+                    }
+                }
             }
         }
         self.inversion_mismatches = mismatches;
@@ -510,6 +556,19 @@ fn measured<'a>(
         (Observation::Distance { q_b, distance }, Position | Auto) => Measured::Distance {
             q_b,
             distance: *distance,
+        },
+        (
+            Observation::RelativePose {
+                q_b,
+                position,
+                rotation,
+            },
+            _,
+        ) => Measured::RelativePose {
+            q_b,
+            position: *position,
+            rotation: (error_model != Position)
+                .then(|| (*rotation, pry_from_matrix(rotation, PryInverse::ArcCos))),
         },
         (Observation::Pose { position, .. }, Position) => Measured::Position(*position),
         (Observation::Pose { position, rotation }, FullPose | Auto) => pose(*position, *rotation),

@@ -13,6 +13,9 @@ pub enum MeasurementKind {
     ThreePoint,
     /// Two joint readings whose tips touch two points a known distance apart (§7.4).
     Distance,
+    /// Two joint readings whose tips match two full-pose targets of known relative
+    /// pose (§7.4, the second Eq. 7.12).
+    RelativePose,
 }
 
 impl MeasurementKind {
@@ -23,7 +26,24 @@ impl MeasurementKind {
             MeasurementKind::Pose => "pose",
             MeasurementKind::ThreePoint => "three-point",
             MeasurementKind::Distance => "distance",
+            MeasurementKind::RelativePose => "relative-pose",
         }
+    }
+
+    /// The names of every kind, for messages ("position, pose, …").
+    pub const NAMES: &'static str = "position, pose, three-point, distance, relative-pose";
+
+    /// Whether a row holds two configurations whose tips are compared with each other
+    /// (distance, relative-pose): such data do not depend on the frame they are
+    /// measured in (the base pose is invisible; no registration, no `--relative-to`).
+    pub fn is_paired(self) -> bool {
+        matches!(self, MeasurementKind::Distance | MeasurementKind::RelativePose)
+    }
+
+    /// Whether a measurement observes a rotation (pose, relative-pose): its residual
+    /// has three rotation rows after three position rows.
+    pub fn has_orientation(self) -> bool {
+        matches!(self, MeasurementKind::Pose | MeasurementKind::RelativePose)
     }
 
     /// Parse a `--kind` value.
@@ -33,6 +53,7 @@ impl MeasurementKind {
             "pose" => Some(MeasurementKind::Pose),
             "three-point" => Some(MeasurementKind::ThreePoint),
             "distance" => Some(MeasurementKind::Distance),
+            "relative-pose" => Some(MeasurementKind::RelativePose),
             _ => None,
         }
     }
@@ -59,6 +80,26 @@ pub enum Observation {
         /// Distance d (m).
         distance: f64,
     },
+    /// Second joint reading and the known pose P = (d, R_P) of target B in the frame
+    /// of target A (the tip at q matches A, the tip at `q_b` matches B).
+    RelativePose {
+        /// Joint values of the second configuration.
+        q_b: Vec<f64>,
+        /// Position d of B in A's frame (m).
+        position: Vector3<f64>,
+        /// Rotation R_P of B in A's frame (orthonormal).
+        rotation: Matrix3<f64>,
+    },
+}
+
+impl Observation {
+    /// The joint values of the second configuration of a paired observation.
+    pub fn second_configuration(&self) -> Option<&[f64]> {
+        match self {
+            Observation::Distance { q_b, .. } | Observation::RelativePose { q_b, .. } => Some(q_b),
+            _ => None,
+        }
+    }
 }
 
 /// One measurement: joint values (radians, metres) and what was observed there.
@@ -66,7 +107,7 @@ pub enum Observation {
 pub struct Measurement {
     /// Line in the source file (1-based, counting the header), 0 if generated.
     pub line: usize,
-    /// Joint values q (for the distance kind: the first configuration).
+    /// Joint values q (for the paired kinds: the first configuration).
     pub q: Vec<f64>,
     /// What was observed.
     pub observation: Observation,

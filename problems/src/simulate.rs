@@ -129,7 +129,8 @@ pub fn check_limits(robot: &Robot) -> Result<(), String> {
 /// −d); after this many draws the noise is far larger than the distance, an error.
 const MAX_DISTANCE_DRAWS: usize = 64;
 
-/// One measurement of the true chain at q (and, for distances, at a second draw).
+/// One measurement of the true chain at q (and, for the paired kinds, at a second
+/// draw; a relative pose gets the position and rotation noise of a pose).
 /// Fails only when `MAX_DISTANCE_DRAWS` noisy distances were all negative.
 pub fn measure(
     truth: &Robot,
@@ -143,7 +144,7 @@ pub fn measure(
 }
 
 /// [`measure`] at the given joint values `q` (a measurement plan's posture); the
-/// second configuration of a distance is still drawn. A compliant true robot is
+/// second configuration of a paired kind is still drawn. A compliant true robot is
 /// measured with its joints deflected under `gravity` ([`Chain::loaded_tip`]).
 pub fn measure_at(
     truth: &Robot,
@@ -187,6 +188,15 @@ pub fn measure_at(
                 })?;
             Observation::Distance { q_b, distance }
         }
+        MeasurementKind::RelativePose => {
+            let q_b = random_joint_values(truth, rng);
+            let relative = chain.loaded_tip(&q_b, gravity).in_frame_of(&tip);
+            Observation::RelativePose {
+                position: relative.position + gaussian3(rng, noise.position),
+                rotation: exp_so3(&gaussian3(rng, noise.rotation)) * relative.rotation,
+                q_b,
+            }
+        }
     };
     Ok(Measurement {
         line: 0,
@@ -209,6 +219,11 @@ fn finite(sim: &Simulation) -> bool {
                 }
                 Observation::ThreePoint(c) => c.iter().all(|p| all(p.as_slice())),
                 Observation::Distance { q_b, distance } => all(q_b) && distance.is_finite(),
+                Observation::RelativePose {
+                    q_b,
+                    position,
+                    rotation,
+                } => all(q_b) && all(position.as_slice()) && all(rotation.as_slice()),
             }
     };
     errors

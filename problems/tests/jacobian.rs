@@ -67,7 +67,7 @@ fn problem(kind: MeasurementKind, with_base: bool) -> CalibrationProblem {
     let layout = ParameterLayout::new(robot.modules.len(), with_base, &[]).unwrap();
     // Per-axis weights (docs/statistics.md) where the kind takes them.
     let weights = match kind {
-        MeasurementKind::Distance => Weights::new(1.3, 0.7),
+        MeasurementKind::Distance | MeasurementKind::RelativePose => Weights::new(1.3, 0.7),
         _ => Weights {
             position_axes: Vector3::new(1.0, 2.5, 0.4),
             orientation_axes: Vector3::new(0.6, 1.0, 1.7),
@@ -117,6 +117,23 @@ fn three_point_jacobian_matches_finite_differences() {
 #[test]
 fn distance_jacobian_matches_finite_differences() {
     assert_jacobian_matches(&problem(MeasurementKind::Distance, false));
+}
+
+/// The relative pose (thesis §7.4, the second Eq. 7.12) with the base free: its base
+/// columns are zero (both tips move with the base), analytically and numerically.
+#[test]
+fn relative_pose_jacobian_matches_finite_differences_and_ignores_the_base() {
+    let problem = problem(MeasurementKind::RelativePose, true);
+    assert_jacobian_matches(&problem);
+    let x = Vector::from_element(problem.num_params(), 0.002);
+    let jacobian = problem.jacobian(&x).unwrap();
+    for (j, parameter) in problem.parameters().iter().enumerate() {
+        let norm = jacobian.column(j).norm();
+        if parameter.name.starts_with("base") {
+            assert!(norm < 1e-12, "{}: |column| = {norm:e}", parameter.name);
+        }
+    }
+    assert!(jacobian.columns(6, problem.num_params() - 6).amax() > 0.1);
 }
 
 #[test]

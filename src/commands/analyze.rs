@@ -13,7 +13,6 @@ use crate::report::console;
 use crate::setup::unseen::{unseen_parameters, without};
 use crate::setup::{prepare, Inputs, ModelSpec, Prepared};
 use clap::Args;
-use mrrcal_problems::measurement::MeasurementKind;
 use mrrcal_solvers::options::OptionMap;
 use mrrcal_solvers::problem::{Residuals, Vector};
 use serde::Serialize;
@@ -149,7 +148,7 @@ fn noise(
 ) -> Result<(f64, f64, Option<NoiseEstimate>), CliError> {
     let position = args.noise_pos.or(spec.weights.sigma_position);
     let rotation = args.noise_rot.or(spec.weights.sigma_rotation);
-    let needs_rotation = prepared.problem.dataset().kind == MeasurementKind::Pose;
+    let needs_rotation = prepared.problem.dataset().kind.has_orientation();
     if position.is_some() && (rotation.is_some() || !needs_rotation) {
         return Ok((position.unwrap_or_default(), rotation.unwrap_or_default(), None));
     }
@@ -210,7 +209,7 @@ pub fn run(args: &AnalyzeArgs) -> Result<(), CliError> {
         crate::outln!(
             "{}: σ_pos = {noise_pos:.4e} m{}",
             e.describe(),
-            if prepared.problem.dataset().kind == MeasurementKind::Pose {
+            if prepared.problem.dataset().kind.has_orientation() {
                 format!(", σ_rot = {noise_rot:.4e} rad")
             } else {
                 String::new()

@@ -73,7 +73,7 @@ pub struct CompareArgs {
     /// Start-perturbation levels, comma-separated σ (m, rad): x0 ~ N(0, σ²) per parameter; 0 = nominal.
     #[arg(long)]
     pub start_perturbation: Option<String>,
-    /// Override the study's measurement kind: position | pose | three-point | distance.
+    /// Override the study's measurement kind: position | pose | three-point | distance | relative-pose.
     #[arg(long)]
     pub kind: Option<String>,
     /// Override the study's identification poses per trial.
@@ -185,9 +185,7 @@ fn resolve_studies(args: &CompareArgs, definition: Option<&StudyDefinition>) -> 
         .as_deref()
         .map(|k| {
             MeasurementKind::parse(k).ok_or_else(|| {
-                CliError::Usage(format!(
-                    "--kind: '{k}' is not one of position, pose, three-point, distance"
-                ))
+                CliError::Usage(format!("--kind: '{k}' is not one of {}", MeasurementKind::NAMES))
             })
         })
         .transpose()?;
@@ -508,7 +506,7 @@ pub fn run_card(
             );
             put(
                 "noise",
-                if d.kind == MeasurementKind::Pose {
+                if d.kind.has_orientation() {
                     format!(
                         "σ = {:e} m per measured coordinate, {:e} rad per rotation axis",
                         d.noise.position, d.noise.rotation

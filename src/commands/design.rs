@@ -52,15 +52,15 @@ pub struct DesignArgs {
     /// The robot.
     #[command(flatten)]
     pub robot: RobotArgs,
-    /// Measurement kind: position | pose | three-point | distance (candidates are then
-    /// pairs of postures, columns a_q1..a_qK,b_q1..b_qK).
+    /// Measurement kind: position | pose | three-point | distance | relative-pose (for the
+    /// last two, candidates are pairs of postures, columns a_q1..a_qK,b_q1..b_qK).
     #[arg(long, default_value = "position")]
     pub kind: String,
     /// Random candidate postures, uniform within the joint limits.
     #[arg(long, default_value_t = 5000, conflicts_with = "candidates_file")]
     pub candidates: usize,
-    /// Candidate postures from a CSV file with columns q1..qK, for the distance kind
-    /// a_q1..a_qK,b_q1..b_qK (angles in degrees, slides in metres; other columns ignored).
+    /// Candidate postures from a CSV file with columns q1..qK, for the distance and
+    /// relative-pose kinds a_q1..a_qK,b_q1..b_qK (angles in degrees, slides in metres; other columns ignored).
     #[arg(long, value_name = "FILE")]
     pub candidates_file: Option<String>,
     /// The tracker's visible volume: keep only the candidates whose nominal tool tip (both
@@ -149,6 +149,18 @@ pub fn nominal_dataset(robot: &Robot, kind: MeasurementKind, postures: &[Vec<f64
                             },
                         )
                     }
+                    MeasurementKind::RelativePose => {
+                        let (a, b) = q.split_at(k.min(q.len()));
+                        let relative = chain.tip(b).in_frame_of(&tip);
+                        (
+                            a.to_vec(),
+                            Observation::RelativePose {
+                                q_b: b.to_vec(),
+                                position: relative.position,
+                                rotation: relative.rotation,
+                            },
+                        )
+                    }
                 };
                 Measurement {
                     line: i + 2,
@@ -161,14 +173,11 @@ pub fn nominal_dataset(robot: &Robot, kind: MeasurementKind, postures: &[Vec<f64
     }
 }
 
-/// The joint columns of a plan or candidates file: `q1..qK`, or for the distance kind
-/// `a_q1..a_qK,b_q1..b_qK` (docs/measurements.md).
+/// The joint columns of a plan or candidates file: `q1..qK`, or for the paired kinds
+/// (distance, relative-pose) `a_q1..a_qK,b_q1..b_qK` (docs/measurements.md).
 pub fn joint_columns(robot: &Robot, kind: MeasurementKind) -> Vec<String> {
     let k = robot.num_joint_variables();
-    let prefixes: &[&str] = match kind {
-        MeasurementKind::Distance => &["a_", "b_"],
-        _ => &[""],
-    };
+    let prefixes: &[&str] = if kind.is_paired() { &["a_", "b_"] } else { &[""] };
     prefixes
         .iter()
         .flat_map(|prefix| (1..=k).map(move |i| format!("{prefix}q{i}")))
@@ -330,7 +339,7 @@ pub fn random_postures(robot: &Robot, count: usize, rng: &mut ChaCha8Rng) -> Vec
     (0..count).map(|_| random_joint_values(robot, rng)).collect()
 }
 
-/// `count` random candidates of `kind`: postures, or for the distance kind pairs of
+/// `count` random candidates of `kind`: postures, or for the paired kinds pairs of
 /// postures (each uniform within the limits), concatenated as [`nominal_dataset`] reads them.
 pub fn random_candidates(
     robot: &Robot,
@@ -338,7 +347,7 @@ pub fn random_candidates(
     count: usize,
     rng: &mut ChaCha8Rng,
 ) -> Vec<Vec<f64>> {
-    let per = if kind == MeasurementKind::Distance { 2 } else { 1 };
+    let per = if kind.is_paired() { 2 } else { 1 };
     (0..count)
         .map(|_| (0..per).flat_map(|_| random_joint_values(robot, rng)).collect())
         .collect()
@@ -666,8 +675,9 @@ pub fn run(args: &DesignArgs) -> Result<(), CliError> {
     let robot = args.robot.source()?.load()?;
     let kind = MeasurementKind::parse(&args.kind).ok_or_else(|| {
         CliError::Usage(format!(
-            "--kind: '{}' is not one of position, pose, three-point, distance",
-            args.kind
+            "--kind: '{}' is not one of {}",
+            args.kind,
+            MeasurementKind::NAMES
         ))
     })?;
     let criterion = Criterion::parse(&args.criterion).ok_or_else(|| {

@@ -26,7 +26,7 @@ pub struct SimulateArgs {
     /// The robot.
     #[command(flatten)]
     pub robot: RobotArgs,
-    /// Measurement kind: position | pose | three-point | distance.
+    /// Measurement kind: position | pose | three-point | distance | relative-pose.
     #[arg(long, default_value = "pose")]
     pub kind: String,
     /// Identification poses (rows of data.csv).
@@ -85,8 +85,9 @@ pub fn run(args: &SimulateArgs) -> Result<(), CliError> {
     let robot = args.robot.source()?.load()?;
     let kind = MeasurementKind::parse(&args.kind).ok_or_else(|| {
         CliError::Usage(format!(
-            "--kind: '{}' is not one of position, pose, three-point, distance",
-            args.kind
+            "--kind: '{}' is not one of {}",
+            args.kind,
+            MeasurementKind::NAMES
         ))
     })?;
     let plan = args

@@ -317,10 +317,7 @@ pub fn parse(text: &str, file: &str, dir: &Path) -> Result<StudyDefinition, Inpu
                 r.error(
                     k.span(),
                     "kinds",
-                    format!(
-                        "'{}' is not one of position, pose, three-point, distance",
-                        k.get_ref()
-                    ),
+                    format!("'{}' is not one of {}", k.get_ref(), MeasurementKind::NAMES),
                 )
             })
         })

@@ -10,7 +10,7 @@ use crate::error::CliError;
 use crate::setup::prepare_problem;
 use mrrcal_problems::accuracy::{accuracy_under, Accuracy};
 use mrrcal_problems::calibration::CalibrationProblem;
-use mrrcal_problems::measurement::{Dataset, MeasurementKind};
+use mrrcal_problems::measurement::Dataset;
 use mrrcal_problems::params::ModelErrors;
 use mrrcal_problems::robot::Robot;
 use mrrcal_problems::simulate::{simulate, Noise, SimulationSpec};
@@ -390,7 +390,10 @@ pub fn references(instances: &[Instance], runs: &[RunResult]) -> Vec<Reference> 
                 None => Reference {
                     source: ReferenceSource::BestRun,
                     validation_position: best(&|r| r.validation_position()),
-                    validation_orientation: (instance.validation.kind == MeasurementKind::Pose)
+                    validation_orientation: instance
+                        .validation
+                        .kind
+                        .has_orientation()
                         .then(|| best(&|r| r.validation_orientation())),
                     cost: best_cost,
                     best_cost,

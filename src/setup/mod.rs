@@ -308,11 +308,14 @@ pub fn prepare_problem(
     )
     .map_err(CliError::Usage)?
     .with_gravity(spec.gravity);
-    let unseen = if data.kind == MeasurementKind::Distance {
+    let unseen = if data.kind.is_paired() {
         setup.decide(
             "unseen",
             "fix",
-            "distance data: the Jacobian is rank deficient by construction",
+            format!(
+                "{} data: the Jacobian is rank deficient by construction (the base is invisible)",
+                data.kind.as_str()
+            ),
         );
         Unseen::Fix
     } else {

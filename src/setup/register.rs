@@ -47,7 +47,7 @@ pub fn registered(
     check_units(&robot, data)?;
     let frame = unknowns.frame == Knowledge::Unknown;
     let tool = unknowns.tool == Knowledge::Unknown;
-    if !(frame || tool) || data.kind == MeasurementKind::Distance {
+    if !(frame || tool) || data.kind.is_paired() {
         return Ok(robot);
     }
     let q: Vec<&[f64]> = data.measurements.iter().map(|m| m.q.as_slice()).collect();
@@ -143,7 +143,9 @@ pub fn registered(
                 })
                 .map_err(|e| e.to_string())
         }
-        MeasurementKind::ThreePoint | MeasurementKind::Distance => return Ok(robot),
+        MeasurementKind::ThreePoint | MeasurementKind::Distance | MeasurementKind::RelativePose => {
+            return Ok(robot)
+        }
     };
     match attempt {
         Ok((out, what)) => {

@@ -3,7 +3,7 @@
 //! outside the joint ranges the identification data covered (extrapolation).
 
 use mrrcal_problems::joint::VariableKind;
-use mrrcal_problems::measurement::{Dataset, Observation};
+use mrrcal_problems::measurement::Dataset;
 use mrrcal_problems::robot::Robot;
 use rand::seq::SliceRandom;
 use rand::SeedableRng;
@@ -59,13 +59,10 @@ pub fn holdout(data: &Dataset, fraction: f64, seed: u64) -> Result<(Dataset, Dat
     ))
 }
 
-/// Every joint configuration of a dataset (the second one of a distance pair too).
+/// Every joint configuration of a dataset (the second one of a pair too).
 fn configurations(data: &Dataset) -> impl Iterator<Item = (usize, &[f64])> {
     data.measurements.iter().flat_map(|m| {
-        let second = match &m.observation {
-            Observation::Distance { q_b, .. } => Some((m.line, q_b.as_slice())),
-            _ => None,
-        };
+        let second = m.observation.second_configuration().map(|q_b| (m.line, q_b));
         std::iter::once((m.line, m.q.as_slice())).chain(second)
     })
 }
@@ -103,10 +100,7 @@ pub fn within_ranges(robot: &Robot, data: &Dataset, validation: &Dataset) -> Opt
     let mut kept = Vec::new();
     let mut flagged = Vec::new();
     for m in &validation.measurements {
-        let second = match &m.observation {
-            Observation::Distance { q_b, .. } => outside(q_b),
-            _ => None,
-        };
+        let second = m.observation.second_configuration().and_then(outside);
         match outside(&m.q).or(second) {
             Some(why) => flagged.push(format!("line {}, {why}", m.line)),
             None => kept.push(m.clone()),

@@ -26,6 +26,11 @@ use nalgebra::{Matrix3, Vector3};
 const POSE_COLUMNS: [&str; 12] = [
     "x", "y", "z", "r11", "r12", "r13", "r21", "r22", "r23", "r31", "r32", "r33",
 ];
+/// The relative pose of the relative-pose kind: the position of target B in A's
+/// frame, then its rotation (row-major), as the pose kind's `r11..r33`.
+const RELATIVE_POSE_COLUMNS: [&str; 12] = [
+    "dx", "dy", "dz", "r11", "r12", "r13", "r21", "r22", "r23", "r31", "r32", "r33",
+];
 const THREE_POINT_COLUMNS: [&str; 9] = ["p1x", "p1y", "p1z", "p2x", "p2y", "p2z", "p3x", "p3y", "p3z"];
 
 fn joint_columns(prefix: &str, k: usize) -> Vec<String> {
@@ -36,7 +41,7 @@ fn joint_columns(prefix: &str, k: usize) -> Vec<String> {
 /// (docs/measurements.md, as [`write()`] writes them).
 pub fn columns(kind: MeasurementKind, k: usize) -> Vec<String> {
     let mut out = match kind {
-        MeasurementKind::Distance => {
+        MeasurementKind::Distance | MeasurementKind::RelativePose => {
             let mut c = joint_columns("a_", k);
             c.extend(joint_columns("b_", k));
             c
@@ -48,6 +53,7 @@ pub fn columns(kind: MeasurementKind, k: usize) -> Vec<String> {
         MeasurementKind::Pose => &POSE_COLUMNS,
         MeasurementKind::ThreePoint => &THREE_POINT_COLUMNS,
         MeasurementKind::Distance => &["d"],
+        MeasurementKind::RelativePose => &RELATIVE_POSE_COLUMNS,
     };
     out.extend(tail.iter().map(|s| s.to_string()));
     out
@@ -320,11 +326,7 @@ impl Layout {
         line: usize,
     ) -> Result<(Row, Option<f64>), InputError> {
         let k = self.joints.len();
-        let q_count = if self.kind == MeasurementKind::Distance {
-            2 * k
-        } else {
-            k
-        };
+        let q_count = if self.kind.is_paired() { 2 * k } else { k };
         let (q, rest) = values.split_at(q_count);
         let to_internal = |q: &[f64]| -> Vec<f64> {
             q.iter()
@@ -386,6 +388,21 @@ impl Layout {
                     Observation::Distance {
                         q_b: to_internal(b),
                         distance,
+                    },
+                )
+            }
+            Measured::RelativePose => {
+                let (a, b) = q.split_at(k);
+                (
+                    to_internal(a),
+                    Observation::RelativePose {
+                        q_b: to_internal(b),
+                        position: v3(rest),
+                        rotation: orientation(
+                            RotationFormat::Matrix,
+                            &rest[3..measured],
+                            &self.rotation_label,
+                        )?,
                     },
                 )
             }
@@ -480,7 +497,7 @@ fn relative_to_body(
                     rotation: r_t * rotation,
                 },
                 Observation::ThreePoint(points) => Observation::ThreePoint(points.map(|p| to_body(&p))),
-                distance @ Observation::Distance { .. } => distance,
+                paired @ (Observation::Distance { .. } | Observation::RelativePose { .. }) => paired,
             };
             m
         })
@@ -537,20 +554,27 @@ pub fn write(dataset: &Dataset, robot: &Robot) -> String {
     for m in &dataset.measurements {
         let mut fields = external(&m.q);
         let v3 = |v: &Vector3<f64>| [v.x, v.y, v.z].map(format_number);
+        let row_major =
+            |r: &Matrix3<f64>| -> [String; 9] { std::array::from_fn(|i| format_number(r[(i / 3, i % 3)])) };
         match &m.observation {
             Observation::Position(p) => fields.extend(v3(p)),
             Observation::Pose { position, rotation } => {
                 fields.extend(v3(position));
-                for i in 0..3 {
-                    for j in 0..3 {
-                        fields.push(format_number(rotation[(i, j)]));
-                    }
-                }
+                fields.extend(row_major(rotation));
             }
             Observation::ThreePoint(points) => points.iter().for_each(|p| fields.extend(v3(p))),
             Observation::Distance { q_b, distance } => {
                 fields.extend(external(q_b));
                 fields.push(format_number(*distance));
+            }
+            Observation::RelativePose {
+                q_b,
+                position,
+                rotation,
+            } => {
+                fields.extend(external(q_b));
+                fields.extend(v3(position));
+                fields.extend(row_major(rotation));
             }
         }
         out.push_str(&fields.join(","));

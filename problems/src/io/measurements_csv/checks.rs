@@ -7,7 +7,7 @@ use super::options::AngleUnit;
 use super::plural;
 use crate::io::InputError;
 use crate::joint::VariableKind;
-use crate::measurement::{Dataset, MeasurementKind, Observation};
+use crate::measurement::Dataset;
 use crate::robot::Robot;
 
 /// A value is out of range when beyond a limit by more than this plus
@@ -23,17 +23,17 @@ struct Reading<'a> {
     q: &'a [f64],
 }
 
-/// The joint readings of the dataset (two per row for the distance kind).
+/// The joint readings of the dataset (two per row for the paired kinds).
 fn readings(dataset: &Dataset) -> Vec<Reading<'_>> {
     let mut out = Vec::new();
     for m in &dataset.measurements {
-        if dataset.kind == MeasurementKind::Distance {
+        if dataset.kind.is_paired() {
             out.push(Reading {
                 line: m.line,
                 column: "a_".into(),
                 q: &m.q,
             });
-            if let Observation::Distance { q_b, .. } = &m.observation {
+            if let Some(q_b) = m.observation.second_configuration() {
                 out.push(Reading {
                     line: m.line,
                     column: "b_".into(),

@@ -3,7 +3,7 @@
 //! measured, body and weight columns, and the units.
 
 use super::options::{AngleUnit, LengthUnit, ReadOptions, RotationFormat};
-use super::{columns, POSE_COLUMNS, THREE_POINT_COLUMNS};
+use super::{columns, POSE_COLUMNS, RELATIVE_POSE_COLUMNS, THREE_POINT_COLUMNS};
 use crate::io::InputError;
 use crate::joint::VariableKind;
 use crate::measurement::MeasurementKind;
@@ -22,6 +22,8 @@ pub(super) enum Measured {
     ThreePoint,
     /// The distance column.
     Distance,
+    /// The relative pose `dx,dy,dz,r11..r33`.
+    RelativePose,
 }
 
 impl Measured {
@@ -32,6 +34,7 @@ impl Measured {
             Measured::Pose(format) => 3 + format.columns(),
             Measured::ThreePoint => 9,
             Measured::Distance => 1,
+            Measured::RelativePose => RELATIVE_POSE_COLUMNS.len(),
         }
     }
 }
@@ -49,13 +52,13 @@ enum JointStyle {
 }
 
 /// The columns a file is read from, in the order of a row's values: the joints (for
-/// the distance kind, `a_` then `b_`), the measured quantity, the body, the weight.
+/// the paired kinds, `a_` then `b_`), the measured quantity, the body, the weight.
 #[derive(Debug, Clone)]
 pub(super) struct Layout {
     pub(super) kind: MeasurementKind,
     /// Used columns: (name, index in the record), in value order.
     pub(super) used: Vec<(String, usize)>,
-    /// The joint columns, in q order (without the distance kind's `a_`/`b_`).
+    /// The joint columns, in q order (without the paired kinds' `a_`/`b_`).
     pub(super) joints: Vec<String>,
     /// Kind of each joint variable, in q order.
     pub(super) variable_kinds: Vec<VariableKind>,
@@ -81,13 +84,24 @@ pub(super) struct Layout {
     style: JointStyle,
 }
 
+/// The joint columns of a paired kind: `a_` then `b_` before each joint column.
+fn paired_joint_columns(joints: &[String]) -> Vec<String> {
+    let mut c: Vec<String> = joints.iter().map(|j| format!("a_{j}")).collect();
+    c.extend(joints.iter().map(|j| format!("b_{j}")));
+    c
+}
+
 /// The columns that tell a kind (its own, beyond the joints and, for the pose,
 /// beyond the position's `x,y,z`), in the order messages name the first missing one.
 fn telling_columns(kind: MeasurementKind, joints: &[String]) -> Vec<String> {
     match kind {
+        MeasurementKind::RelativePose => {
+            let mut c = paired_joint_columns(joints);
+            c.extend(RELATIVE_POSE_COLUMNS.iter().map(|s| s.to_string()));
+            c
+        }
         MeasurementKind::Distance => {
-            let mut c: Vec<String> = joints.iter().map(|j| format!("a_{j}")).collect();
-            c.extend(joints.iter().map(|j| format!("b_{j}")));
+            let mut c = paired_joint_columns(joints);
             c.push("d".into());
             c
         }
@@ -191,11 +205,7 @@ impl Layout {
             )
         };
         if style == JointStyle::Numbered {
-            let prefix = if kind == MeasurementKind::Distance {
-                "a_"
-            } else {
-                ""
-            };
+            let prefix = if kind.is_paired() { "a_" } else { "" };
             let extra = format!("{prefix}q{}", k + 1);
             if has(&extra) {
                 return Err(InputError::at(
@@ -209,10 +219,8 @@ impl Layout {
                 ));
             }
         }
-        let mut used: Vec<String> = if kind == MeasurementKind::Distance {
-            let mut c: Vec<String> = joints.iter().map(|j| format!("a_{j}")).collect();
-            c.extend(joints.iter().map(|j| format!("b_{j}")));
-            c
+        let mut used: Vec<String> = if kind.is_paired() {
+            paired_joint_columns(&joints)
         } else {
             joints.clone()
         };
@@ -262,13 +270,20 @@ impl Layout {
                 used.push("d".into());
                 (Measured::Distance, String::new())
             }
+            MeasurementKind::RelativePose => {
+                used.extend(defaults(&RELATIVE_POSE_COLUMNS));
+                (Measured::RelativePose, "r11..r33".to_string())
+            }
         };
         let body_columns = match &options.relative_to {
             Some(columns) => {
-                if kind == MeasurementKind::Distance {
+                if kind.is_paired() {
                     return Err(InputError::file(
                         file,
-                        "--relative-to: a distance does not depend on the frame it is measured in",
+                        format!(
+                            "--relative-to: {} data do not depend on the frame they are measured in",
+                            kind.as_str()
+                        ),
                     ));
                 }
                 check_count(file, "--relative-to", columns, 3 + format.columns(), format)?;
@@ -357,12 +372,7 @@ impl Layout {
 
     /// The indices in `used` of the body's columns (empty without `--relative-to`).
     pub(super) fn body_range(&self) -> Range<usize> {
-        let q = self.joints.len()
-            * if self.kind == MeasurementKind::Distance {
-                2
-            } else {
-                1
-            };
+        let q = self.joints.len() * if self.kind.is_paired() { 2 } else { 1 };
         let start = q + self.measured.columns();
         let n = self.body_columns.as_ref().map_or(0, |(c, _)| c.len());
         start..start + n
@@ -427,22 +437,29 @@ fn check_count(
     ))
 }
 
-/// The kind whose telling columns are all present, in the order distance, three-point,
-/// pose, position. A kind of higher rank with two or more of its telling columns but
-/// not all is an error naming the first one missing (a stray `d` or `p1x` is ignored).
+/// The kind whose telling columns are all present, in the order relative-pose,
+/// distance, three-point, pose, position. A kind of higher rank with two or more of
+/// its telling columns but not all is an error naming the first one missing (a stray
+/// `d` or `p1x` is ignored); for the relative pose, whose joint and rotation columns
+/// the distance and pose kinds share, two or more of `dx,dy,dz`.
 fn detect_kind(
     has: &dyn Fn(&str) -> bool,
     joints: &[String],
     file: &str,
 ) -> Result<MeasurementKind, InputError> {
     use MeasurementKind::*;
-    for kind in [Distance, ThreePoint, Pose, Position] {
+    for kind in [RelativePose, Distance, ThreePoint, Pose, Position] {
         let telling = telling_columns(kind, joints);
         let present = telling.iter().filter(|c| has(c)).count();
         if present == telling.len() {
             return Ok(kind);
         }
-        if present >= 2 {
+        let started = if kind == RelativePose {
+            RELATIVE_POSE_COLUMNS[..3].iter().filter(|c| has(c)).count()
+        } else {
+            present
+        };
+        if started >= 2 {
             let first = telling.iter().find(|c| !has(c)).expect("a missing column");
             return Err(InputError::at(
                 file,
@@ -461,6 +478,7 @@ fn detect_kind(
         1,
         None,
         "cannot tell the measurement kind: expected columns x,y,z (position), r11..r33 (pose), \
-         p1x..p3z (three-point) or a_q1..,b_q1..,d (distance), or --point/--rotation",
+         p1x..p3z (three-point), a_q1..,b_q1..,d (distance) or a_q1..,b_q1..,dx,dy,dz,r11..r33 \
+         (relative-pose), or --point/--rotation",
     ))
 }
