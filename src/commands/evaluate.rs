@@ -2,7 +2,8 @@
 //! model on new measurements — yesterday's calibration checked today. The model is
 //! not changed; only what is not part of the robot is: with `--frame unknown` (the
 //! default for measurement files) the measurement frame is registered again (closed
-//! form, then `lm` on the six frame parameters), and with `--tool unknown` the tool.
+//! form, then `lm` on the six frame parameters; not for the frame-free distance and
+//! relative-pose data), and with `--tool unknown` the tool.
 
 use crate::args::{ColumnArgs, Defaults, ModelArgs, RobotArgs};
 use crate::calibration_run::calibrate_measured;
@@ -110,7 +111,15 @@ pub fn run(args: &EvaluateArgs) -> Result<(), CliError> {
         holdout: None,
         columns: args.columns.options()?,
     };
-    let registered = spec.frame == Knowledge::Unknown || spec.tool == Some(Knowledge::Unknown);
+    // Paired data (distance, relative-pose) do not depend on the measurement frame:
+    // there is no frame to register, only a tool.
+    let frame_free = || -> Result<bool, CliError> {
+        let robot = inputs.robot.load()?;
+        let read = crate::inputs::load_dataset(&args.data, &robot, &inputs.columns)?;
+        Ok(read.dataset.kind.is_paired())
+    };
+    let registered =
+        spec.tool == Some(Knowledge::Unknown) || (spec.frame == Knowledge::Unknown && !frame_free()?);
     let evaluation = if registered {
         let prepared = prepare(&inputs, &spec)?;
         crate::report::console::warn(&prepared.setup);

@@ -44,7 +44,8 @@ pub struct SimulateArgs {
     /// Inject errors in the base pose too.
     #[arg(long)]
     pub base_errors: bool,
-    /// σ of the noise on measured coordinates (positions, sphere centres, distances), m.
+    /// σ of the noise on measured coordinates (positions, sphere centres, distances,
+    /// relative positions), m.
     #[arg(long, default_value_t = 0.0)]
     pub noise_pos: f64,
     /// σ of the noise on measured rotations (per axis of a random rotation vector), rad.

@@ -93,7 +93,7 @@ pub(super) fn joint_ranges(
         }
         let unit = Unit::of(kind, layout);
         // The first variable out of range of each reading out of range, and the rows
-        // (not readings: a distance row has two) with a value out of range.
+        // (not readings: a paired row has two) with a value out of range.
         let out = |factor: f64| -> Vec<(&Reading, usize)> {
             readings
                 .iter()
