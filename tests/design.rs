@@ -311,7 +311,7 @@ fn observed(data: &Dataset) -> Vec<f64> {
             Observation::Position(p) => p.iter().copied().collect::<Vec<_>>(),
             Observation::ThreePoint(points) => points.iter().flat_map(|p| p.iter().copied()).collect(),
             Observation::Distance { distance, .. } => vec![*distance],
-            Observation::Pose { .. } => unreachable!("not used here"),
+            Observation::Pose { .. } | Observation::RelativePose { .. } => unreachable!("not used here"),
         })
         .collect()
 }

@@ -386,3 +386,39 @@ fn simulated_relative_poses_are_those_of_the_truth() {
     let (p, r) = accuracy("arm6");
     assert!(p > 1e-3 && r > 1e-3, "{p}, {r}");
 }
+
+/// The shipped self-calibration study compares both forms: one case per kind, every
+/// run of lm a success on its own kind's held-out pairs.
+#[test]
+fn the_self_calibration_study_runs_both_forms() {
+    let dir = tempfile::tempdir().unwrap();
+    let study = format!(
+        "{}/studies/mrr1-self-calibration.toml",
+        env!("CARGO_MANIFEST_DIR")
+    );
+    let out = dir.path().join("self.md");
+    ok(mrrcal(&[
+        "compare",
+        "--study",
+        &study,
+        "--trials",
+        "2",
+        "--solvers",
+        "lm",
+        "--no-timing",
+        "--out",
+        out.to_str().unwrap(),
+    ]));
+    let index = std::fs::read_to_string(&out).unwrap();
+    for kind in ["distance", "relative-pose"] {
+        let case = dir.path().join(format!("self-{kind}.md"));
+        let report = std::fs::read_to_string(&case).unwrap();
+        assert!(report.contains(&format!("{kind} measurements")), "{report}");
+        assert!(
+            index.contains(&format!(
+                "| mrr1-self-calibration-{kind} | [self-{kind}.md](self-{kind}.md) | 2/2 |"
+            )),
+            "{index}"
+        );
+    }
+}

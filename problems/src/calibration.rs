@@ -194,7 +194,7 @@ impl MeasurementMotions {
             a: chain.motions(&m.q),
             b: q_b.map_or_else(Vec::new, |q| chain.motions(q)),
             load_a: loads(&m.q),
-            load_b: q_b.map_or_else(Vec::new, |q| loads(q)),
+            load_b: q_b.map_or_else(Vec::new, loads),
         }
     }
 

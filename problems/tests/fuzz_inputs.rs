@@ -22,11 +22,12 @@ use std::sync::OnceLock;
 const CSV: &str = "data.csv";
 const TOML: &str = "robot.toml";
 const URDF: &str = "robot.urdf";
-const KINDS: [MeasurementKind; 4] = [
+const KINDS: [MeasurementKind; 5] = [
     MeasurementKind::Position,
     MeasurementKind::Pose,
     MeasurementKind::ThreePoint,
     MeasurementKind::Distance,
+    MeasurementKind::RelativePose,
 ];
 
 /// 256 cases per property, from a fixed seed (proptest's default seed is random),
@@ -296,6 +297,14 @@ fn check_csv(text: &str) -> Result<Result<Dataset, InputError>, TestCaseError> {
                         prop_assert!(q_b.len() == k && finite(q_b));
                         prop_assert!(distance.is_finite() && *distance > 0.0);
                     }
+                    Observation::RelativePose {
+                        q_b,
+                        position,
+                        rotation,
+                    } => {
+                        prop_assert!(q_b.len() == k && finite(q_b) && finite(position.as_slice()));
+                        prop_assert!(orthogonality_loss(rotation) < 1e-5 && rotation.determinant() > 0.0);
+                    }
                 }
             }
         }
@@ -507,7 +516,7 @@ proptest! {
             }
             // A joint column the robot does not have.
             _ => {
-                let prefix = if kind == MeasurementKind::Distance { "a_" } else { "" };
+                let prefix = if kind.is_paired() { "a_" } else { "" };
                 let extra = format!("{prefix}q{}", robot().num_joint_variables() + 1);
                 header.push(extra.clone());
                 rows.iter_mut().for_each(|r| r.push("0".into()));

@@ -149,7 +149,7 @@ pub fn variable_names(robot: &Robot) -> Vec<String> {
 mod tests {
     use super::*;
     use mrrcal_problems::builtin;
-    use mrrcal_problems::measurement::{Measurement, MeasurementKind};
+    use mrrcal_problems::measurement::{Measurement, MeasurementKind, Observation};
     use nalgebra::Vector3;
 
     fn dataset(qs: &[[f64; 3]]) -> Dataset {
