@@ -422,3 +422,47 @@ fn the_self_calibration_study_runs_both_forms() {
         );
     }
 }
+
+/// The thesis's linear method (ch. 4) on relative poses: the relative-position rows
+/// alone (error-model=position) and with the orientation rows (error-model=pose, Δβ of
+/// R_P against R_aᵀR_b) both reach the noise on held-out pairs, as lm does.
+#[test]
+fn the_linear_method_uses_relative_poses_with_and_without_their_orientation() {
+    let dir = tempfile::tempdir().unwrap();
+    let lm = calibrate("mrr1", "relative-pose", 60, &[], dir.path());
+    let sim = dir.path().join("sim-relative-pose");
+    for model in ["position", "pose"] {
+        let record = dir.path().join(format!("linear-{model}.json"));
+        let option = format!("error-model={model}");
+        ok(mrrcal(&[
+            "calibrate",
+            "--robot",
+            "mrr1",
+            "--frame",
+            "known",
+            "--solver",
+            "linear",
+            "--opt",
+            &option,
+            "--data",
+            sim.join("data.csv").to_str().unwrap(),
+            "--validation",
+            sim.join("validation.csv").to_str().unwrap(),
+            "--out",
+            dir.path().join("linear.toml").to_str().unwrap(),
+            "--json",
+            record.to_str().unwrap(),
+        ]));
+        let after = json(&record)["validation"]["after"].clone();
+        let (p, r) = (
+            after["rms_position"].as_f64().unwrap(),
+            after["rms_orientation"].as_f64().unwrap(),
+        );
+        eprintln!("linear, error-model={model}: {p:.3e} m, {r:.3e} rad");
+        assert!(p < 1.1 * lm.validation("after", "rms_position"), "{model}: {p}");
+        assert!(
+            r < 1.1 * lm.validation("after", "rms_orientation"),
+            "{model}: {r}"
+        );
+    }
+}
