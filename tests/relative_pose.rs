@@ -350,6 +350,19 @@ fn bad_relative_pose_files_are_one_line_errors() {
         dir.path().join("out.toml").to_str().unwrap(),
     ]);
     assert_one_line_error(&o, &["--relative-to", "relative-pose"], 1);
+    // Per-axis σ name axes of a measurement frame, which relative poses do not have.
+    let o = mrrcal(&[
+        "calibrate",
+        "--robot",
+        "mrr1",
+        "--data",
+        &sim.data,
+        "--sigma-pos",
+        "1mm,2mm,1mm",
+        "--out",
+        dir.path().join("out.toml").to_str().unwrap(),
+    ]);
+    assert_one_line_error(&o, &["per-axis σ", "not to relative poses"], 1);
 }
 
 /// `simulate --kind relative-pose` writes pairs: P is the true X_a⁻¹X_b, so without

@@ -255,10 +255,13 @@ impl CalibrationProblem {
         }
         if weights.is_anisotropic() && dataset.kind.is_paired() {
             return Err(format!(
-                "{}: per-axis σ applies to positions, poses and three-point data (axes of the measurement \
-                 frame), not to {} data",
+                "{}: per-axis σ applies to positions, poses and three-point data, not to {}",
                 dataset.name,
-                dataset.kind.as_str()
+                if dataset.kind == MeasurementKind::Distance {
+                    "distances"
+                } else {
+                    "relative poses"
+                }
             ));
         }
         if !(weights.position.is_finite() && weights.orientation.is_finite())
