@@ -479,3 +479,29 @@ fn the_linear_method_uses_relative_poses_with_and_without_their_orientation() {
         );
     }
 }
+
+/// `design --kind relative-pose` chooses pairs of postures: its plan has the paired
+/// joint columns, one row per chosen pair.
+#[test]
+fn design_plans_pairs_for_relative_poses() {
+    let dir = tempfile::tempdir().unwrap();
+    let plan = dir.path().join("plan.csv");
+    let stdout = ok(mrrcal(&[
+        "design",
+        "--robot",
+        "mrr1",
+        "--kind",
+        "relative-pose",
+        "--poses",
+        "8",
+        "--candidates",
+        "200",
+        "--out",
+        plan.to_str().unwrap(),
+    ]));
+    assert!(stdout.contains("chose 8 of 200 candidates"), "{stdout}");
+    let text = std::fs::read_to_string(&plan).unwrap();
+    let mut lines = text.lines();
+    assert_eq!(lines.next(), Some("a_q1,a_q2,a_q3,b_q1,b_q2,b_q3"));
+    assert_eq!(lines.filter(|l| l.split(',').count() == 6).count(), 8);
+}
