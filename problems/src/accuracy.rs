@@ -22,7 +22,7 @@ pub struct Accuracy {
     /// RMS of the orientation error angles ∠(R R_mᵀ) (rad), pose and relative-pose
     /// (∠(R_aᵀR_b R_Pᵀ)) data only.
     pub rms_orientation: Option<f64>,
-    /// Largest orientation error (rad), pose data only.
+    /// Largest orientation error (rad), pose and relative-pose data only.
     pub max_orientation: Option<f64>,
 }
 
@@ -30,9 +30,11 @@ pub struct Accuracy {
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct MeasurementError {
     /// Position error norms ‖p − p_m‖ (m): one for a position or pose, three for the
-    /// sphere centres of three-point data, |d − d_m| for a distance.
+    /// sphere centres of three-point data, |d − d_m| for a distance,
+    /// ‖R_aᵀ(p_b − p_a) − d‖ for a relative pose.
     pub position: Vec<f64>,
-    /// Orientation error angle ∠(R R_mᵀ) (rad), pose data only.
+    /// Orientation error angle ∠(R R_mᵀ) (rad; relative poses: ∠(R_aᵀR_b R_Pᵀ)), pose
+    /// and relative-pose data only.
     pub orientation: Option<f64>,
 }
 
