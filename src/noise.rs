@@ -57,7 +57,7 @@ pub struct AssumedNoise {
 impl AssumedNoise {
     /// One line for notes and run cards: the σ used, and where it came from.
     pub fn describe(&self, kind: MeasurementKind) -> String {
-        let rotation = if kind == MeasurementKind::Pose {
+        let rotation = if kind.has_orientation() {
             format!(", σ_rot = {:.4e} rad", self.noise.rotation)
         } else {
             String::new()
@@ -129,7 +129,7 @@ pub fn assumed_noise(
     rotation: Option<f64>,
     prepared: &Prepared,
 ) -> Result<AssumedNoise, CliError> {
-    let needs_rotation = prepared.problem.dataset().kind == MeasurementKind::Pose;
+    let needs_rotation = prepared.problem.dataset().kind.has_orientation();
     if let Some(position) = position {
         if rotation.is_some() || !needs_rotation {
             return Ok(AssumedNoise {

@@ -26,7 +26,7 @@ pub struct SimulateArgs {
     /// The robot.
     #[command(flatten)]
     pub robot: RobotArgs,
-    /// Measurement kind: position | pose | three-point | distance.
+    /// Measurement kind: position | pose | three-point | distance | relative-pose.
     #[arg(long, default_value = "pose")]
     pub kind: String,
     /// Identification poses (rows of data.csv).
@@ -44,7 +44,8 @@ pub struct SimulateArgs {
     /// Inject errors in the base pose too.
     #[arg(long)]
     pub base_errors: bool,
-    /// σ of the noise on measured coordinates (positions, sphere centres, distances), m.
+    /// σ of the noise on measured coordinates (positions, sphere centres, distances,
+    /// relative positions), m.
     #[arg(long, default_value_t = 0.0)]
     pub noise_pos: f64,
     /// σ of the noise on measured rotations (per axis of a random rotation vector), rad.
@@ -85,8 +86,9 @@ pub fn run(args: &SimulateArgs) -> Result<(), CliError> {
     let robot = args.robot.source()?.load()?;
     let kind = MeasurementKind::parse(&args.kind).ok_or_else(|| {
         CliError::Usage(format!(
-            "--kind: '{}' is not one of position, pose, three-point, distance",
-            args.kind
+            "--kind: '{}' is not one of {}",
+            args.kind,
+            MeasurementKind::NAMES
         ))
     })?;
     let plan = args
