@@ -385,7 +385,7 @@ fn caption(c: &Comparison, level: usize, title: &str) -> String {
 
 /// The convergence plot of start level `level`, titled by `title`: per solver the
 /// median and quartile band over runs of the best cost so far, and a hollow ring
-/// where the solver returned ([`returned_point`]), faceted by [`facets`].
+/// where the solver returned (`returned_point`), faceted by [`facets`].
 pub fn convergence(c: &Comparison, level: usize, title: &str) -> Result<String, String> {
     let max = c.max_effort(level).max(10);
     let budgets = log_grid(max, GRID_POINTS);
