@@ -562,6 +562,51 @@ mod library {
         );
     }
 
+    /// The Fisher distance of an efficient estimate has E(d²) = rank also when the fixed
+    /// parameters carry true errors (self-calibration by distances fixes 11 of MRR-1's 18
+    /// module parameters, most of them redundant with kept ones): it is measured from the
+    /// pseudo-true parameters, not from x_true. The mean of d² over 40 lm fits is within a
+    /// factor 2 of the rank (its standard error is about 0.2·rank here); measured from
+    /// x_true it was about 6e6.
+    #[test]
+    fn fisher_distance_of_lm_estimates_is_chi_square_of_the_rank() {
+        use mrrcal::calibration_run::calibrate_measured;
+        use mrrcal_solvers::options::OptionMap;
+        use mrrcal_solvers::problem::Residuals;
+        let mut s = study(40);
+        s.model.unseen = Unseen::Fix;
+        if let Source::Simulated(design) = &mut s.source {
+            design.kind = MeasurementKind::Distance;
+        }
+        let list = instances(&s).unwrap();
+        let rank = list[0].problem.num_params() as f64;
+        assert!(rank < 18.0, "distances fix parameters: rank {rank}");
+        let squares: Vec<f64> = list
+            .iter()
+            .map(|inst| {
+                let run = calibrate_measured(
+                    &inst.problem,
+                    "lm",
+                    &OptionMap::default(),
+                    &Vector::zeros(inst.problem.num_params()),
+                    1,
+                    &inst.measured,
+                    None,
+                    None,
+                )
+                .unwrap();
+                let x = Vector::from_column_slice(&run.record.parameters);
+                let truth = inst.truth.as_ref().unwrap();
+                truth.parameter_error(&inst.problem, &x).fisher.unwrap().powi(2)
+            })
+            .collect();
+        let mean = squares.iter().sum::<f64>() / squares.len() as f64;
+        assert!(
+            mean > 0.5 * rank && mean < 2.0 * rank,
+            "mean d² {mean} against rank {rank}"
+        );
+    }
+
     /// The projector's row space is what the data see: a step along its null space
     /// leaves the validation accuracy at the truth's (to second order), a step in its
     /// row space of the same size spoils it; the parameter error sees only the second.

@@ -184,11 +184,13 @@ pub struct ParameterError {
     pub length: f64,
     /// Angle parameters (rad).
     pub angle: f64,
-    /// The error in the metric of the Fisher information, ‖Σ^{-1/2} J (x − x_true)‖ with
-    /// J at the truth and Σ the residual noise: the Mahalanobis distance under the
-    /// Cramér–Rao covariance (JᵀΣ⁻¹J)⁺ in the identifiable subspace (directions the
-    /// data do not see weigh nothing, barely seen ones little). An efficient estimate
-    /// has E(d²) = rank. `None` when the noise is zero or unknown.
+    /// The error in the metric of the Fisher information, ‖Σ^{-1/2} (r(x) − r_true)‖
+    /// with r_true the true robot's residual and Σ the residual noise: to first order
+    /// ‖Σ^{-1/2} J (x − x*)‖, the Mahalanobis distance from the pseudo-true x* (x_true
+    /// when the fixed parameters carry no true error) under the Cramér–Rao covariance
+    /// (JᵀΣ⁻¹J)⁺ in the identifiable subspace (directions the data do not see weigh
+    /// nothing, barely seen ones little). An efficient estimate has E(d²) = rank.
+    /// `None` when the noise is zero or unknown.
     pub fisher: Option<f64>,
 }
 

@@ -34,9 +34,12 @@ pub struct Truth {
     pub x: Vector,
     /// Projector on the row space of J(x_true): the identifiable directions.
     pub projector: Matrix,
-    /// The whitened Jacobian diag(σₖ⁻¹)·J(x_true), σₖ the noise of residual row k (the
-    /// square root of the Fisher information JᵀΣ⁻¹J); `None` when a row is noise-free.
-    pub whitened: Option<Matrix>,
+    /// The true robot's residual on the identification data, r_true (its cost is
+    /// [`Truth::cost`]): where the model's residual at the pseudo-true parameters lands,
+    /// whatever the truth holds in parameters the layout keeps fixed.
+    pub residual: Vector,
+    /// σₖ, the noise of residual row k (Σ = diag σₖ²); `None` when a row is noise-free.
+    pub row_noise: Option<Vec<f64>>,
     /// Cost ½‖r‖² of the true robot on the identification data (the oracle cost).
     pub cost: f64,
     /// Accuracy of the true robot on the identification data.
@@ -138,29 +141,21 @@ impl Truth {
         .map_err(CliError::Usage)?
         .with_gravity(*problem.gravity());
         let zero = Vector::zeros(at_truth.num_params());
-        let cost = at_truth
+        let residual = at_truth
             .residuals(&zero)
-            .map(|r| {
-                loss.map_or_else(
-                    || half_squared_norm(&r),
-                    |l| l.cost(&r, problem.rows_per_measurement()),
-                )
-            })
             .map_err(|e| CliError::Usage(format!("the true robot cannot be evaluated: {e}")))?;
+        let cost = loss.map_or_else(
+            || half_squared_norm(&residual),
+            |l| l.cost(&residual, problem.rows_per_measurement()),
+        );
         let jacobian = problem
             .jacobian(&x)
             .map_err(|e| CliError::Usage(format!("the Jacobian at the truth cannot be evaluated: {e}")))?;
         let sigma = row_noise(problem, noise.position, noise.rotation);
-        let whitened = sigma.iter().all(|s| *s > 0.0).then(|| {
-            let mut w = jacobian.clone();
-            for (k, s) in sigma.iter().enumerate() {
-                w.row_mut(k).unscale_mut(*s);
-            }
-            w
-        });
         Ok(Truth {
             projector: row_space_projector(&jacobian, DEFAULT_RANK_TOLERANCE),
-            whitened,
+            row_noise: sigma.iter().all(|s| *s > 0.0).then_some(sigma),
+            residual,
             x,
             cost,
             data: accuracy_under(robot, problem.dataset(), problem.gravity()),
@@ -169,7 +164,7 @@ impl Truth {
     }
 
     /// ‖P(x − x_true)‖ overall and per parameter group of `problem`, and the Fisher
-    /// distance ‖Σ^{-1/2} J (x − x_true)‖ ([`ParameterError::fisher`]).
+    /// distance ‖Σ^{-1/2} (r(x) − r_true)‖ ([`ParameterError::fisher`]).
     pub fn parameter_error(&self, problem: &CalibrationProblem, x: &Vector) -> ParameterError {
         let d = &self.projector * (x - &self.x);
         let groups = problem.parameters();
@@ -182,11 +177,30 @@ impl Truth {
                 .sqrt()
         };
         ParameterError {
-            fisher: self.whitened.as_ref().map(|w| (w * (x - &self.x)).norm()),
+            fisher: self.fisher_distance(problem, x),
             total: d.norm(),
             length: norm_of("length"),
             angle: norm_of("angle"),
         }
+    }
+
+    /// ‖Σ^{-1/2} (r(x) − r_true)‖: the change of the whitened residual from the true
+    /// robot's to the model's at x, on the identification postures. To first order it
+    /// is ‖Σ^{-1/2} J (x − x*)‖, the Mahalanobis distance of x from the pseudo-true x*
+    /// (the free parameters that reproduce the true robot best, x_true itself when the
+    /// parameters held fixed carry no true error; else x* absorbs what the fixed ones
+    /// are redundant with) under the Cramér–Rao covariance (JᵀΣ⁻¹J)⁺. `None` without a
+    /// noise level, or when r(x) cannot be evaluated.
+    fn fisher_distance(&self, problem: &CalibrationProblem, x: &Vector) -> Option<f64> {
+        let sigma = self.row_noise.as_ref()?;
+        let r = problem.residuals(x).ok()?;
+        let d = r
+            .iter()
+            .zip(self.residual.iter())
+            .zip(sigma)
+            .map(|((a, b), s)| ((a - b) / s).powi(2))
+            .sum::<f64>();
+        d.is_finite().then(|| d.sqrt())
     }
 }
 

@@ -623,8 +623,10 @@ pub fn render(report: &Report, files: &ReportFiles) -> String {
            and derivative-free back ends share one axis. The convergence plots and ECDFs are drawn against it.\n\
          - **aRT**: expected running time to a success (COCO): effort of all runs / successful runs; ∞ when \
            none succeeded.\n\
-         - **param. error (Fisher)**: ‖Σ^(−1/2) J (x − x_true)‖, J the Jacobian at the truth and Σ the \
-           measurement noise of the residual rows: the Mahalanobis distance of the estimate under the \
+         - **param. error (Fisher)**: ‖Σ^(−1/2) (r(x) − r_true)‖, the change of the residual rows from the \
+           true robot's to the model's, each divided by its measurement noise; to first order \
+           ‖Σ^(−1/2) J (x − x*)‖, the Mahalanobis distance of the estimate from the pseudo-true x* (the free \
+           parameters closest to the truth, which absorb true errors of redundant fixed parameters) under the \
            Cramér–Rao covariance (JᵀΣ⁻¹J)⁺, in the identifiable subspace. Directions the data barely see weigh \
            little, unseen ones nothing; an efficient estimator has E[d²] = rank (here √rank is typical). \
            The summary shows it when the noise is known; the runs CSV keeps the plain norm beside it.\n\
