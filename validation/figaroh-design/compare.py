@@ -213,16 +213,18 @@ for k in sizes:
     randoms = [sorted(rr.choice(N, k, replace=False)) for _ in range(20)]
     for name, (chosen, elapsed) in sets.items():
         e = evaluate(chosen, k)
+        e["distinct"] = len(set(chosen))
         rows.append((k, name, e, elapsed))
         print(k, name, e, f"{elapsed:.1f}s", file=sys.stderr)
     evaluated = [evaluate(s, k) for s in randoms]
     median = {key: float(np.median([e[key] for e in evaluated])) for key in evaluated[0]}
+    median["distinct"] = k
     rows.append((k, "random (median of 20)", median, math.nan))
 
 print(f"# {os.path.basename(URDF)} {BASE} → {TIP}, {N} candidates (seed {SEED}), position, σ = {SIGMA} m")
 print(f"# common parameterisation: {rank} identifiable of {J.shape[2]}; FIGAROH's: {Rb.shape[2]} base parameters")
-print("| K | selection | log det, common | κ, common | log det, mrrcal --evaluate | common − mrrcal | κ, mrrcal | log det, FIGAROH's regressor | time (s) |")
-print("|---|---|---|---|---|---|---|---|---|")
+print("| K | selection | distinct postures | log det, common | κ, common | log det, mrrcal --evaluate | common − mrrcal | κ, mrrcal | log det, FIGAROH's regressor | time (s) |")
+print("|---|---|---|---|---|---|---|---|---|---|")
 for k, name, e, t in rows:
-    print(f"| {k} | {name} | {e['common']:.2f} | {e['kappa']:.3g} | {e['mrrcal']:.2f} | {e['common'] - e['mrrcal']:.2f} | "
+    print(f"| {k} | {name} | {e['distinct']} | {e['common']:.2f} | {e['kappa']:.3g} | {e['mrrcal']:.2f} | {e['common'] - e['mrrcal']:.2f} | "
           f"{e['kappa_mrrcal']:.3g} | {e['figaroh']:.2f} | {t:.1f} |")
