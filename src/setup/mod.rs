@@ -380,8 +380,9 @@ fn robust_loss(
 /// The default scale of `loss` on `problem`, from a robust estimate of the noise: an
 /// `lm` fit from x = 0 under `loss` at the start's scale S₀ (1.4826·MAD of the
 /// measurements' residual norms ‖rᵢ‖/√k at x = 0, of the size of the nominal model's
-/// error), then σ̂ = √(median ‖rᵢ‖² / median χ²ₖ) of the fit's residual blocks
-/// ([`robust_sigma`]) and S = σ̂ √χ²ₖ,₀.₉₉ ([`inlier_scale`]), the bound below which
+/// error), then σ̂ = √(median ‖rᵢ‖² / median χ²ₖ · m/(m − p)) of the fit's residual
+/// blocks ([`robust_sigma`], with the degrees-of-freedom factor of m rows and p
+/// parameters) and S = σ̂ √χ²ₖ,₀.₉₉ ([`inlier_scale`]), the bound below which
 /// 99 % of inlier blocks stay; refitted at S until S settles. When the first fit fails,
 /// S₀ is kept and the reason says so. Returns the scale and the reason recorded in the setup.
 fn default_scale(problem: &CalibrationProblem, loss: Loss) -> Result<(f64, String), CliError> {
@@ -407,7 +408,10 @@ fn default_scale(problem: &CalibrationProblem, loss: Loss) -> Result<(f64, Strin
                 .residuals(&Vector::from_column_slice(&record.parameters))
                 .ok()
         })??;
-        robust_sigma(&r, rows)
+        // A fit of p parameters to m rows leaves residuals smaller than the noise by
+        // √((m − p)/m) on average: undo that shrinkage, as σ̂² = ‖r‖²/(m − p) does.
+        let (m, p) = (problem.num_residuals() as f64, problem.num_params() as f64);
+        (m > p).then(|| robust_sigma(&r, rows).map(|s| s * (m / (m - p)).sqrt()))?
     };
     // A fit at a scale far above the noise still feels the bad rows (huber and soft-l1
     // pull with a constant force), which inflates σ̂: refit at the new scale until it
