@@ -213,12 +213,11 @@ fn mrr1_hard_shows_the_thesis_contrasts() {
     assert!(md.contains("| `linear:category=1` | 0/4 |"), "{md}");
 }
 
-#[test]
-fn user_files_with_and_without_truth() {
-    let dir = tempfile::tempdir().unwrap();
-    let sim = common::simulate(
+/// A user's files for `compare`: 30 simulated MRR-1 poses, σ = 1e-5 m and rad, seed 5.
+fn user_data(dir: &Path) -> common::Simulated {
+    common::simulate(
         "mrr1",
-        dir.path(),
+        dir,
         &[
             "--poses",
             "30",
@@ -229,7 +228,13 @@ fn user_files_with_and_without_truth() {
             "--seed",
             "5",
         ],
-    );
+    )
+}
+
+#[test]
+fn user_files_with_and_without_truth() {
+    let dir = tempfile::tempdir().unwrap();
+    let sim = user_data(dir.path());
     let (data, validation, truth) = (sim.data, sim.validation, sim.truth);
     let base = [
         "--robot",
@@ -291,20 +296,7 @@ fn number_after(md: &str, prefix: &str) -> f64 {
 fn user_files_without_a_noise_level_use_the_fits_sigma_hat() {
     let dir = tempfile::tempdir().unwrap();
     let sigma = 1e-5;
-    let sim = common::simulate(
-        "mrr1",
-        dir.path(),
-        &[
-            "--poses",
-            "30",
-            "--noise-pos",
-            "1e-5",
-            "--noise-rot",
-            "1e-5",
-            "--seed",
-            "5",
-        ],
-    );
+    let sim = user_data(dir.path());
     let base = [
         "--robot",
         "mrr1",

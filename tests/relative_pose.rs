@@ -297,17 +297,21 @@ fn bad_relative_pose_files_are_one_line_errors() {
     let mut lines: Vec<String> = text.lines().map(String::from).collect();
     let header: Vec<String> = lines[0].split(',').map(String::from).collect();
     let r11 = header.iter().position(|h| h == "r11").unwrap();
-    let calibrate = |path: &Path| {
-        mrrcal(&[
+    let out = dir.path().join("out.toml");
+    let calibrate_with = |path: &Path, extra: &[&str]| {
+        let mut args = vec![
             "calibrate",
             "--robot",
             "mrr1",
             "--data",
             path.to_str().unwrap(),
             "--out",
-            dir.path().join("out.toml").to_str().unwrap(),
-        ])
+            out.to_str().unwrap(),
+        ];
+        args.extend_from_slice(extra);
+        mrrcal(&args)
     };
+    let calibrate = |path: &Path| calibrate_with(path, &[]);
     // Line 3: r11 scaled by 1.1, far beyond the projection tolerance.
     let mut fields: Vec<String> = lines[2].split(',').map(String::from).collect();
     fields[r11] = format!("{}", fields[r11].parse::<f64>().unwrap() * 1.1 + 0.1);
@@ -338,30 +342,14 @@ fn bad_relative_pose_files_are_one_line_errors() {
     let o = calibrate(&missing);
     assert_one_line_error(&o, &["missing.csv", "r23", "relative-pose"], 1);
     // --relative-to makes no sense for frame-free data.
-    let o = mrrcal(&[
-        "calibrate",
-        "--robot",
-        "mrr1",
-        "--data",
-        &sim.data,
-        "--relative-to",
-        "bx,by,bz,b11,b12,b13,b21,b22,b23,b31,b32,b33",
-        "--out",
-        dir.path().join("out.toml").to_str().unwrap(),
-    ]);
+    let data = Path::new(&sim.data);
+    let o = calibrate_with(
+        data,
+        &["--relative-to", "bx,by,bz,b11,b12,b13,b21,b22,b23,b31,b32,b33"],
+    );
     assert_one_line_error(&o, &["--relative-to", "relative-pose"], 1);
     // Per-axis σ name axes of a measurement frame, which relative poses do not have.
-    let o = mrrcal(&[
-        "calibrate",
-        "--robot",
-        "mrr1",
-        "--data",
-        &sim.data,
-        "--sigma-pos",
-        "1mm,2mm,1mm",
-        "--out",
-        dir.path().join("out.toml").to_str().unwrap(),
-    ]);
+    let o = calibrate_with(data, &["--sigma-pos", "1mm,2mm,1mm"]);
     assert_one_line_error(&o, &["per-axis σ", "not to relative poses"], 1);
 }
 

@@ -145,6 +145,21 @@ impl ScaledLoss {
     }
 }
 
+/// The median of `v` (the mean of the two middle values for an even count); None when
+/// `v` is empty or holds a non-finite value.
+fn median(mut v: Vec<f64>) -> Option<f64> {
+    if v.is_empty() || v.iter().any(|x| !x.is_finite()) {
+        return None;
+    }
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    Some(if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    })
+}
+
 /// A robust scale from residuals: 1.4826 · MAD of the block norms ‖rᵢ‖/√k (k rows a
 /// block), MAD = median |xᵢ − median x| (the normal-consistent median absolute
 /// deviation, Rousseeuw & Croux 1993). None when it is zero or not finite.
@@ -155,18 +170,6 @@ pub fn mad_scale(r: &Vector, rows: usize) -> Option<f64> {
         .chunks(rows)
         .map(|b| b.iter().map(|v| v * v).sum::<f64>().sqrt() / k)
         .collect();
-    let median = |mut v: Vec<f64>| -> Option<f64> {
-        if v.is_empty() || v.iter().any(|x| !x.is_finite()) {
-            return None;
-        }
-        v.sort_by(f64::total_cmp);
-        let n = v.len();
-        Some(if n % 2 == 1 {
-            v[n / 2]
-        } else {
-            0.5 * (v[n / 2 - 1] + v[n / 2])
-        })
-    };
     let m = median(norms.clone())?;
     let mad = median(norms.into_iter().map(|x| (x - m).abs()).collect())?;
     let s = 1.4826 * mad;
@@ -209,22 +212,12 @@ impl ChiSquareQuantile {
 /// σ, and like the median it ignores up to half of the blocks however far off they are
 /// (at k = 1 it is the classic median |rᵢ| / 0.6745). None when it is zero or not finite.
 pub fn robust_sigma(r: &Vector, rows: usize) -> Option<f64> {
-    let mut squares: Vec<f64> = r
+    let squares: Vec<f64> = r
         .as_slice()
         .chunks(rows)
         .map(|b| b.iter().map(|v| v * v).sum::<f64>())
         .collect();
-    if squares.is_empty() || squares.iter().any(|x| !x.is_finite()) {
-        return None;
-    }
-    squares.sort_by(f64::total_cmp);
-    let n = squares.len();
-    let median = if n % 2 == 1 {
-        squares[n / 2]
-    } else {
-        0.5 * (squares[n / 2 - 1] + squares[n / 2])
-    };
-    let s = (median / ChiSquareQuantile::Median.of(rows)).sqrt();
+    let s = (median(squares)? / ChiSquareQuantile::Median.of(rows)).sqrt();
     (s.is_finite() && s > 0.0).then_some(s)
 }
 
