@@ -495,13 +495,43 @@ impl Decomposition {
     }
 }
 
+/// The binary exponent that [`qr_in_place`] gives the largest entry while it factors.
+/// faer's Householder norms accumulate x·2⁻⁵¹¹ squared beside x² (the overflow-safe
+/// scheme of LAPACK's dnrm2), and for |x| < 1 that square is subnormal: on x86 every
+/// such multiply-add takes a microcode assist, and a 30 000 × 19 QR of a Jacobian
+/// (entries 1e-6 to 1) took 10 ms instead of 4 (measured). At 2¹⁰⁰ the entries down
+/// to 2⁻¹⁰⁰ of the largest stay clear of it, and the squares and products of the
+/// factorisation (≤ 2²⁰⁰·m) stay far from overflow.
+const QR_WORKING_EXPONENT: i32 = 100;
+
 /// Householder QR of `a` in place (faer's blocked QR, [`PAR`]): R in its upper
 /// trapezoid, the Householder vectors below; returns faer's block coefficients.
+///
+/// The matrix is factored scaled by a power of two s (largest entry 2^[`QR_WORKING_EXPONENT`])
+/// and R divided by s afterwards. A power of two scales every rounded operation of
+/// the factorisation exactly, so the result is that of the unscaled QR (Householder
+/// vectors and block coefficients are scale-free), computed without subnormals.
 fn qr_in_place(a: &mut faer::Mat<f64>) -> faer::Mat<f64> {
     let (m, n) = a.shape();
     let k = m.min(n);
     let block_size = qr::no_pivoting::factor::recommended_block_size::<f64>(m, n).max(1);
     let mut coefficients = faer::Mat::<f64>::zeros(block_size, k);
+    let largest = (0..n)
+        .flat_map(|j| a.col(j).iter().map(|v| v.abs()))
+        .fold(0.0, f64::max);
+    let scale = if largest > 0.0 && largest.is_finite() {
+        let exponent = largest.log2().floor() as i32;
+        2f64.powi((QR_WORKING_EXPONENT - exponent).clamp(-1000, 1000))
+    } else {
+        1.0
+    };
+    if scale != 1.0 {
+        for j in 0..n {
+            for v in a.col_mut(j).iter_mut() {
+                *v *= scale;
+            }
+        }
+    }
     if k > 0 {
         let scratch =
             qr::no_pivoting::factor::qr_in_place_scratch::<f64>(m, n, block_size, PAR, Default::default());
@@ -512,6 +542,13 @@ fn qr_in_place(a: &mut faer::Mat<f64>) -> faer::Mat<f64> {
             MemStack::new(&mut MemBuffer::new(scratch)),
             Default::default(),
         );
+    }
+    if scale != 1.0 {
+        for j in 0..n {
+            for i in 0..m.min(j + 1) {
+                a[(i, j)] /= scale;
+            }
+        }
     }
     coefficients
 }

@@ -54,7 +54,8 @@ use levenberg_marquardt::{LeastSquaresProblem, LevenbergMarquardt, MinimizationR
 /// crate's preconditions (which it `assert!`s), so [`minimize`] does not check again.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Options {
-    /// Stop when the actual and predicted relative reductions of the cost are both ≤ `ftol`.
+    /// Stop when the actual and predicted relative reductions of the cost are both ≤
+    /// `ftol`, or on m residuals ≤ √m·ε if that is larger ([`Options::ftol_for`]).
     ftol: f64,
     /// Stop when the trust-region radius is ≤ `xtol`·‖D·x‖ (relative change of x).
     xtol: f64,
@@ -105,6 +106,17 @@ impl Default for Options {
 }
 
 impl Options {
+    /// The relative-reduction tolerance used on `residuals` residuals: max(`ftol`, √m·ε).
+    /// A sum of m rounded squares carries a relative round-off of about √m·ε (the
+    /// statistical estimate of recursive summation's error; Higham 2002, §4.2), so a
+    /// smaller reduction cannot be told from round-off: asking for it only makes the
+    /// trust region shrink step after step until `xtol` stops it (18 parameters × 30 000
+    /// rows: 7 Jacobians instead of 4, each step lowering the cost by ~1e-14). Below
+    /// 2 066 residuals the floor is under the default 1e-14 and changes nothing.
+    pub fn ftol_for(&self, residuals: usize) -> f64 {
+        self.ftol.max((residuals as f64).sqrt() * f64::EPSILON)
+    }
+
     /// Read and validate `ftol`, `xtol`, `gtol`, `stepbound`, `patience`, `scale-diag`.
     pub fn read(reader: &mut OptionReader) -> Result<Options, SolverError> {
         let d = Options::default();
@@ -114,7 +126,7 @@ impl Options {
                 d.ftol,
                 0.0,
                 1.0,
-                "stop when actual and predicted relative cost reductions are both <= ftol",
+                "stop when actual and predicted relative cost reductions are both <= ftol (at least sqrt(m) * eps on m residuals)",
             )?,
             xtol: reader.f64_in(
                 "xtol",
@@ -245,8 +257,9 @@ pub fn minimize<P: Jacobian>(
     if evaluator.num_residuals() == 0 {
         return Err(setup("the problem has no residuals".into()));
     }
+    let ftol = options.ftol_for(evaluator.num_residuals());
     let solver = LevenbergMarquardt::new()
-        .with_ftol(options.ftol)
+        .with_ftol(ftol)
         .with_xtol(options.xtol)
         .with_gtol(options.gtol)
         .with_stepbound(options.stepbound)
@@ -320,7 +333,7 @@ pub fn minimize<P: Jacobian>(
         };
         let cost = report.objective_function;
         let start_cost = observed.start_cost.unwrap_or(cost);
-        if !(predicted > options.ftol * cost && predicted > f64::EPSILON * start_cost) {
+        if !(predicted > ftol * cost && predicted > f64::EPSILON * start_cost) {
             break (report, crate_params);
         }
         if rounds == MAX_ROUNDS {
@@ -338,7 +351,13 @@ pub fn minimize<P: Jacobian>(
     if report.objective_function.is_finite() && observed.recorded_at.as_ref() != Some(&x) {
         evaluator.record_cost(observed.jacobians, report.objective_function, &[]);
     }
-    let mut termination = termination(&report, &observed, options, crate_params);
+    let mut termination = termination(
+        &report,
+        &observed,
+        options,
+        evaluator.num_residuals(),
+        crate_params,
+    );
     if let Some(predicted) = unfinished {
         termination = Termination::new(
             TerminationStatus::BudgetExhausted,
@@ -391,8 +410,10 @@ fn termination(
     report: &MinimizationReport<f64>,
     observed: &Observed,
     options: &Options,
+    residuals: usize,
     n: usize,
 ) -> Termination {
+    let ftol_used = options.ftol_for(residuals);
     use TerminationStatus::*;
     let mapped = match &report.termination {
         TerminationReason::ResidualsZero => Termination::new(Converged, "residuals are zero"),
@@ -406,10 +427,18 @@ fn termination(
         TerminationReason::Converged { ftol, xtol } => {
             let mut reached = Vec::new();
             if *ftol {
-                reached.push(format!(
-                    "ftol reached: actual and predicted relative cost reductions <= {:e}",
-                    options.ftol
-                ));
+                reached.push(if ftol_used > options.ftol {
+                    format!(
+                        "ftol reached: actual and predicted relative cost reductions <= {ftol_used:.2e} \
+                         (the round-off floor sqrt(m) * eps on {} residuals, above ftol = {:e})",
+                        residuals, options.ftol
+                    )
+                } else {
+                    format!(
+                        "ftol reached: actual and predicted relative cost reductions <= {:e}",
+                        options.ftol
+                    )
+                });
             }
             if *xtol {
                 reached.push(format!(
