@@ -1,8 +1,8 @@
 //! Reading measurement files (docs/measurements.md), 10⁵ rows: a simulated position file and a
 //! pose file as `simulate` writes them (`q1..qK`, degrees, matrices), and a
 //! motion-capture-style file (joints by name, rpy orientation, a base body for
-//! `--relative-to`, extra columns). Goal: linear time, 10⁶ position rows in under 2 s
-//! (issue 14). Quick mode (as CI runs it):
+//! `--relative-to`, extra columns); and the position file at 10⁶ rows. Goal: linear
+//! time, 10⁶ position rows in under 2 s (issue 14). Quick mode (as CI runs it):
 //! `cargo bench --workspace -- --warm-up-time 1 --measurement-time 2`.
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
@@ -16,11 +16,13 @@ use std::hint::black_box;
 use std::time::Duration;
 
 const ROWS: usize = 100_000;
+/// The size of the goal: 10⁶ position rows.
+const MILLION: usize = 1_000_000;
 
-fn simulated(robot: &Robot, kind: MeasurementKind) -> String {
+fn simulated(robot: &Robot, kind: MeasurementKind, rows: usize) -> String {
     let spec = SimulationSpec {
         kind,
-        poses: ROWS,
+        poses: rows,
         validation_poses: 0,
         error_sigma: 0.001,
         base_errors: false,
@@ -80,7 +82,7 @@ fn read(c: &mut Criterion) {
     let mut group = c.benchmark_group("read");
     group.throughput(Throughput::Elements(ROWS as u64));
     for kind in [MeasurementKind::Position, MeasurementKind::Pose] {
-        let text = simulated(&robot, kind);
+        let text = simulated(&robot, kind, ROWS);
         group.bench_function(format!("{} 1e5 rows", kind.as_str()), |b| {
             b.iter(|| {
                 black_box(measurements_csv::parse(black_box(&text), "data.csv", &robot).expect("reads"))
@@ -92,6 +94,13 @@ fn read(c: &mut Criterion) {
         b.iter(|| {
             black_box(measurements_csv::read(black_box(&text), "data.csv", &named, &options).expect("reads"))
         })
+    });
+    group.finish();
+    let text = simulated(&robot, MeasurementKind::Position, MILLION);
+    let mut group = c.benchmark_group("read");
+    group.throughput(Throughput::Elements(MILLION as u64));
+    group.bench_function("position 1e6 rows", |b| {
+        b.iter(|| black_box(measurements_csv::parse(black_box(&text), "data.csv", &robot).expect("reads")))
     });
     group.finish();
 }
