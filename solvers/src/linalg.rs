@@ -790,6 +790,57 @@ mod tests {
         assert_eq!((empty.rank(), empty.null_space_basis().ncols()), (0, 3));
     }
 
+    /// `qr_in_place` factors a power-of-two multiple of the matrix: its result is faer's
+    /// QR of the matrix itself (to round-off: the norms may take another of faer's three
+    /// accumulators), and scaling the input by 2ᵏ scales R by exactly 2ᵏ and leaves the
+    /// Householder vectors bitwise the same, down to entries near the subnormal range.
+    #[test]
+    fn qr_in_place_is_faer_qr_and_exactly_equivariant_under_powers_of_two() {
+        let a = random_of_rank(300, 7, 7, 11) * 1e-3;
+        let to_faer = |m: &Matrix| faer::Mat::<f64>::from_fn(m.nrows(), m.ncols(), |i, j| m[(i, j)]);
+        let mut ours = to_faer(&a);
+        qr_in_place(&mut ours);
+        let mut direct = to_faer(&a);
+        let block_size = qr::no_pivoting::factor::recommended_block_size::<f64>(300, 7);
+        let mut coefficients = faer::Mat::<f64>::zeros(block_size, 7);
+        let scratch =
+            qr::no_pivoting::factor::qr_in_place_scratch::<f64>(300, 7, block_size, PAR, Default::default());
+        qr::no_pivoting::factor::qr_in_place(
+            direct.as_mut(),
+            coefficients.as_mut(),
+            PAR,
+            MemStack::new(&mut MemBuffer::new(scratch)),
+            Default::default(),
+        );
+        let largest_r = (0..7).map(|j| direct[(0, j)].abs()).fold(0.0, f64::max);
+        for j in 0..7 {
+            for i in 0..300 {
+                let tolerance = if i <= j { 1e-14 * largest_r } else { 1e-13 };
+                assert!(
+                    (ours[(i, j)] - direct[(i, j)]).abs() <= tolerance,
+                    "({i}, {j}): {} vs {}",
+                    ours[(i, j)],
+                    direct[(i, j)]
+                );
+            }
+        }
+        for k in [-1000, -60, 40, 600] {
+            let factor = 2f64.powi(k);
+            let mut scaled = to_faer(&(&a * factor));
+            qr_in_place(&mut scaled);
+            for j in 0..7 {
+                for i in 0..300 {
+                    let expected = if i <= j {
+                        ours[(i, j)] * factor
+                    } else {
+                        ours[(i, j)]
+                    };
+                    assert_eq!(scaled[(i, j)], expected, "2^{k}: ({i}, {j})");
+                }
+            }
+        }
+    }
+
     #[test]
     fn compressed_least_squares_keeps_every_residual_norm_and_the_normal_matrix() {
         for (m, n, rank, seed) in [(40, 6, 6, 3), (300, 18, 12, 4), (9, 7, 7, 5)] {

@@ -356,3 +356,68 @@ fn a_direction_invisible_only_at_the_start_is_taken_up_once_it_can_be_seen() {
     );
     assert!(record.history.windows(2).all(|w| w[1].cost <= w[0].cost));
 }
+
+/// The relative-reduction tolerance has a floor at the round-off of a sum of m squares,
+/// √m·ε: on Misra1a's model observed at 30 000 points (floor 3.8e-14 above the default
+/// 1e-14), lm stops on it, at the least-squares solution — the Gauss–Newton fixed point
+/// computed independently by nalgebra's QR — and with the first-order condition met.
+#[test]
+fn the_ftol_floor_stops_at_round_off_and_at_the_least_squares_solution() {
+    let defaults = Options::default();
+    assert_eq!(defaults.ftol_for(300), 1e-14, "no floor on small problems");
+    let m = 30_000;
+    assert_eq!(defaults.ftol_for(m), (m as f64).sqrt() * f64::EPSILON);
+    let b = Misra1a::certified();
+    let observations = (0..m)
+        .map(|i| {
+            let x = 77.6 + (760.0 - 77.6) * i as f64 / (m - 1) as f64;
+            (
+                x,
+                b[0] * (1.0 - (-b[1] * x).exp()) + 0.05 * (0.7 * i as f64).sin(),
+            )
+        })
+        .collect();
+    let problem = Misra1a { observations };
+    let record =
+        run_backend::<Lm, _>(&OptionMap::new(), &problem, Start::new(&Misra1a::start2(), 0)).unwrap();
+    assert_eq!(
+        record.termination.status,
+        TerminationStatus::Converged,
+        "{record:?}"
+    );
+    assert!(
+        record
+            .termination
+            .message
+            .contains("round-off floor sqrt(m) * eps on 30000 residuals"),
+        "{}",
+        record.termination.message
+    );
+    let x = Vector::from_vec(record.parameters.clone());
+    // Independent: Gauss–Newton by nalgebra's QR until the step is at round-off.
+    let mut reference = x.clone();
+    for _ in 0..20 {
+        let (j, r) = (
+            problem.jacobian(&reference).unwrap(),
+            problem.residuals(&reference).unwrap(),
+        );
+        let qr = j.qr();
+        let step = qr
+            .r()
+            .solve_upper_triangular(&(qr.q().transpose() * -r))
+            .expect("full column rank");
+        reference += &step;
+        if step.norm() <= 1e-15 * reference.norm() {
+            break;
+        }
+    }
+    for (estimate, exact) in x.iter().zip(reference.iter()) {
+        let lre = log_relative_error(*estimate, *exact);
+        assert!(lre >= 9.0, "{estimate} vs {exact}: LRE {lre}");
+    }
+    let (j, r) = (problem.jacobian(&x).unwrap(), problem.residuals(&x).unwrap());
+    for column in j.column_iter() {
+        let cosine = column.dot(&r).abs() / (column.norm() * r.norm());
+        assert!(cosine <= 1e-8, "gradient not zero: |cos| = {cosine:e}");
+    }
+}
