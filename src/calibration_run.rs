@@ -8,6 +8,8 @@ use mrrcal_problems::measurement::Dataset;
 use mrrcal_problems::robot::{Base, CalibrationInfo, FrameTransform, Robot};
 use mrrcal_problems::rotation::{pry_from_matrix, pry_matrix, PryInverse};
 use mrrcal_solvers::error::SolverError;
+use mrrcal_solvers::identifiability::DEFAULT_RANK_TOLERANCE;
+use mrrcal_solvers::linalg::Decomposition;
 use mrrcal_solvers::options::OptionMap;
 use mrrcal_solvers::problem::{ScaledLoss, Vector};
 use mrrcal_solvers::record::RunRecord;
@@ -26,9 +28,10 @@ pub struct BeforeAfter {
 }
 
 /// How sure the identified parameters are: the Cramér–Rao covariance
-/// Cov = σ̂² (JᵀJ)⁺ of the weighted residual at the result (the pseudo-inverse over
-/// the singular values above 1e-8·σ₁), σ̂² = ‖r‖² / (m − p) unless σ was given
-/// (then the weights already make σ = 1).
+/// Cov = σ̂² (JᵀJ)⁺ of the weighted residual at the result, on the directions the
+/// column-scaled J sees (rank tolerance 1e-8·σ₁, [`Decomposition::covariance`], the
+/// factorisation every other consumer of a Jacobian uses), σ̂² = ‖r‖² / (m − p) unless
+/// σ was given (then the weights already make σ = 1).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Uncertainty {
     /// Whether σ was estimated from the residuals (else given by --sigma-pos/--sigma-rot).
@@ -56,20 +59,7 @@ pub fn uncertainty(problem: &CalibrationProblem, x: &Vector, sigma_given: bool) 
         }
         (r.norm_squared() / (m - p) as f64).sqrt()
     };
-    // J = Q R: R has J's singular values and right singular vectors; its SVD is O(p³)
-    // after faer's blocked O(mp²) QR, against nalgebra's bidiagonalisation of all of J.
-    let triangle = mrrcal_solvers::linalg::compress_least_squares(&j, &r).map_or(j, |(t, _)| t);
-    let svd = triangle.svd(false, true);
-    let v_t = svd.v_t?;
-    let largest = svd.singular_values.max();
-    let mut cov = mrrcal_solvers::problem::Matrix::zeros(p, p);
-    for (k, s) in svd.singular_values.iter().enumerate() {
-        if *s > 1e-8 * largest {
-            let v = v_t.row(k).transpose();
-            cov += (&v * v.transpose()) / (s * s);
-        }
-    }
-    cov *= sigma * sigma;
+    let cov = Decomposition::of(&j, DEFAULT_RANK_TOLERANCE)?.covariance() * (sigma * sigma);
     let labels: Vec<String> = (0..p).map(|k| problem.layout().label(k)).collect();
     let se: Vec<f64> = (0..p).map(|k| cov[(k, k)].max(0.0).sqrt()).collect();
     let mut correlated = Vec::new();
