@@ -7,7 +7,8 @@
 
 use mrrcal_problems::builtin;
 use mrrcal_problems::io::measurements_csv::{
-    decode, parse, read, AngleUnit, LengthUnit, ReadOptions, RotationFormat,
+    decode, parse, read, read_with_progress, AngleUnit, LengthUnit, ReadOptions, RotationFormat,
+    PROGRESS_EVERY,
 };
 use mrrcal_problems::joint::JointType;
 use mrrcal_problems::measurement::{Measurement, MeasurementKind, Observation};
@@ -760,4 +761,39 @@ fn line_numbers_stay_right_over_many_rows_and_mixed_line_ends() {
         (Some(1 + 20_000 + 20 + 1), Some("q3")),
         "{e}"
     );
+}
+
+/// `read_with_progress` reports the bytes read every `PROGRESS_EVERY` records, at the
+/// start of those records: increasing offsets inside the file, and the same dataset as
+/// `read`.
+#[test]
+fn progress_is_reported_every_progress_every_records_at_their_offsets() {
+    let header = ["torso", "shoulder", "wrist.1", "wrist.2", "spin", "x", "y", "z"];
+    let rows: Vec<Vec<String>> = (0..2 * PROGRESS_EVERY + 10)
+        .map(|i| {
+            let q = Q[i % Q.len()];
+            [q[0], q[1], q[2], q[3], q[4], 1.0, 2.0, i as f64]
+                .iter()
+                .map(f64::to_string)
+                .collect()
+        })
+        .collect();
+    let text = csv(&header, &rows);
+    let mut offsets = Vec::new();
+    let with = read_with_progress(&text, "m.csv", &robot(), &opts(), &mut |bytes| {
+        offsets.push(bytes)
+    })
+    .unwrap();
+    assert_eq!(with, read(&text, "m.csv", &robot(), &opts()).unwrap());
+    // Records are counted from the header (record 0): data rows 4096 and 8192.
+    assert_eq!(offsets.len(), 2, "{offsets:?}");
+    for (k, &offset) in offsets.iter().enumerate() {
+        let line = text[..offset].matches('\n').count();
+        assert_eq!(
+            line,
+            (k + 1) * PROGRESS_EVERY,
+            "offset {offset} starts line {}",
+            line + 1
+        );
+    }
 }

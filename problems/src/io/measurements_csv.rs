@@ -157,6 +157,21 @@ struct Row {
 /// Read a measurement CSV for `robot` as `options` say. `name` is the file name used
 /// in messages. Every error names the file, the line and (where there is one) the column.
 pub fn read(text: &str, name: &str, robot: &Robot, options: &ReadOptions) -> Result<ReadResult, InputError> {
+    read_with_progress(text, name, robot, options, &mut |_| {})
+}
+
+/// Records between two calls of [`read_with_progress`]'s `progress`.
+pub const PROGRESS_EVERY: usize = 4096;
+
+/// [`read`], calling `progress` with the bytes of `text` read so far every
+/// [`PROGRESS_EVERY`] records (a caller's progress indication on long reads).
+pub fn read_with_progress(
+    text: &str,
+    name: &str,
+    robot: &Robot,
+    options: &ReadOptions,
+    progress: &mut dyn FnMut(usize),
+) -> Result<ReadResult, InputError> {
     let mut reader = csv::ReaderBuilder::new()
         .has_headers(true)
         .flexible(true)
@@ -182,7 +197,14 @@ pub fn read(text: &str, name: &str, robot: &Robot, options: &ReadOptions) -> Res
         if !more {
             break;
         }
-        let line = lines.line_at(record.position().map_or(0, |p| p.byte() as usize), true);
+        let offset = record.position().map_or(0, |p| p.byte() as usize);
+        if record
+            .position()
+            .is_some_and(|p| p.record() as usize % PROGRESS_EVERY == 0)
+        {
+            progress(offset);
+        }
+        let line = lines.line_at(offset, true);
         if record.len() == 1 && record.get(0) == Some("") {
             continue; // blank line
         }
