@@ -200,7 +200,7 @@ pub fn read_with_progress(
         let offset = record.position().map_or(0, |p| p.byte() as usize);
         if record
             .position()
-            .is_some_and(|p| p.record() as usize % PROGRESS_EVERY == 0)
+            .is_some_and(|p| (p.record() as usize).is_multiple_of(PROGRESS_EVERY))
         {
             progress(offset);
         }
