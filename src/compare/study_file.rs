@@ -10,7 +10,7 @@
 
 use crate::args::ModelArgs;
 use crate::setup::RobotSource;
-use mrrcal_problems::io::InputError;
+use mrrcal_problems::io::{line_of, InputError};
 use mrrcal_problems::measurement::MeasurementKind;
 use mrrcal_problems::simulate::Noise;
 use serde::Deserialize;
@@ -137,10 +137,6 @@ struct ReportSchema {
     history: bool,
 }
 
-fn line_of(text: &str, span: Range<usize>) -> usize {
-    text[..span.start.min(text.len())].matches('\n').count() + 1
-}
-
 struct Reader<'a> {
     text: &'a str,
     file: &'a str,
@@ -148,7 +144,7 @@ struct Reader<'a> {
 
 impl Reader<'_> {
     fn error(&self, span: Range<usize>, key: &str, message: impl Into<String>) -> InputError {
-        InputError::at(self.file, line_of(self.text, span), Some(key), message)
+        InputError::at(self.file, line_of(self.text, span.start), Some(key), message)
     }
 
     /// An error in `[options]` (the TOML reader gives tables no position): at the
@@ -299,7 +295,7 @@ impl Reader<'_> {
 /// resolved against `dir`.
 pub fn parse(text: &str, file: &str, dir: &Path) -> Result<StudyDefinition, InputError> {
     let parsed: FileSchema = toml::from_str(text).map_err(|e| {
-        let line = e.span().map(|s| line_of(text, s)).unwrap_or(1);
+        let line = e.span().map(|s| line_of(text, s.start)).unwrap_or(1);
         let message = e.message().lines().map(str::trim).collect::<Vec<_>>().join("; ");
         InputError::at(file, line, None, message)
     })?;

@@ -6,6 +6,16 @@ pub mod robot_toml;
 
 use std::fmt;
 
+/// The 1-based line of byte offset `at` of `text` (the end of the text beyond it): the
+/// line of an error, counted once when the error is made.
+pub fn line_of(text: &str, at: usize) -> usize {
+    text.as_bytes()[..at.min(text.len())]
+        .iter()
+        .filter(|&&b| b == b'\n')
+        .count()
+        + 1
+}
+
 /// Bad input: where it is and what is wrong.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct InputError {

@@ -1,7 +1,7 @@
 //! Robot description TOML (docs/robot-toml.md): read with every value checked and located
 //! (line and field), written in the same schema (a calibrated robot round-trips).
 
-use super::InputError;
+use super::{line_of, InputError};
 use crate::io::measurements_csv::collinear;
 use crate::joint::{JointType, VariableKind};
 use crate::reconfiguration::PathMatrix;
@@ -88,10 +88,6 @@ struct CalibrationFile {
     statistics: BTreeMap<String, f64>,
 }
 
-fn line_of(text: &str, span: Range<usize>) -> usize {
-    text[..span.start.min(text.len())].matches('\n').count() + 1
-}
-
 struct Checker<'a> {
     text: &'a str,
     file: &'a str,
@@ -99,7 +95,7 @@ struct Checker<'a> {
 
 impl Checker<'_> {
     fn error(&self, span: Range<usize>, field: &str, message: impl Into<String>) -> InputError {
-        InputError::at(self.file, line_of(self.text, span), Some(field), message)
+        InputError::at(self.file, line_of(self.text, span.start), Some(field), message)
     }
 
     /// Exactly `N` finite numbers. (Arrays are read at any length and counted here: the
@@ -138,7 +134,7 @@ impl Checker<'_> {
 /// Read a robot TOML. `file` names it in messages.
 pub fn parse(text: &str, file: &str) -> Result<Robot, InputError> {
     let parsed: RobotFile = toml::from_str(text).map_err(|e| {
-        let line = e.span().map(|s| line_of(text, s)).unwrap_or(1);
+        let line = e.span().map(|s| line_of(text, s.start)).unwrap_or(1);
         let message = match e.message().trim() {
             // The TOML parser has no words for some characters (a lone carriage return).
             "" => match e.span().and_then(|s| text.get(s)) {

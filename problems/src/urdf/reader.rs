@@ -6,7 +6,7 @@
 //! Byte positions are kept (for messages and for patching origins in place); a line
 //! number is counted only when a message needs one, so reading stays linear-time.
 
-use crate::io::InputError;
+use crate::io::{line_of, InputError};
 use std::collections::BTreeMap;
 use std::ops::Range;
 
@@ -123,14 +123,6 @@ impl Description<'_> {
             .collect();
         Some(format!("skipped (not kinematics): {}", list.join(", ")))
     }
-}
-
-fn line_of(text: &str, at: usize) -> usize {
-    text.as_bytes()[..at.min(text.len())]
-        .iter()
-        .filter(|&&b| b == b'\n')
-        .count()
-        + 1
 }
 
 /// Marks of unexpanded xacro in attribute values (and, in a file that is not even
