@@ -29,6 +29,7 @@ pub fn read_text(path: &str) -> Result<String, CliError> {
 
 /// A measurement CSV for `robot`, read with `options`, with the reader's notes and
 /// the defaults it assumed.
+///
 /// A read that takes longer than [`PROGRESS_AFTER`] shows a progress bar of the bytes
 /// read on stderr (drawn only when stderr is a terminal, cleared at the end).
 pub fn load_dataset(path: &str, robot: &Robot, options: &ReadOptions) -> Result<ReadResult, CliError> {

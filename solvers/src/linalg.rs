@@ -513,12 +513,7 @@ const QR_WORKING_EXPONENT: i32 = 100;
 /// vectors and block coefficients are scale-free), computed without subnormals.
 fn qr_in_place(a: &mut faer::Mat<f64>) -> faer::Mat<f64> {
     let (m, n) = a.shape();
-    let k = m.min(n);
-    let block_size = qr::no_pivoting::factor::recommended_block_size::<f64>(m, n).max(1);
-    let mut coefficients = faer::Mat::<f64>::zeros(block_size, k);
-    let largest = (0..n)
-        .flat_map(|j| a.col(j).iter().map(|v| v.abs()))
-        .fold(0.0, f64::max);
+    let largest = a.norm_max();
     let scale = if largest > 0.0 && largest.is_finite() {
         let exponent = largest.log2().floor() as i32;
         2f64.powi((QR_WORKING_EXPONENT - exponent).clamp(-1000, 1000))
@@ -532,6 +527,24 @@ fn qr_in_place(a: &mut faer::Mat<f64>) -> faer::Mat<f64> {
             }
         }
     }
+    let coefficients = faer_qr_in_place(a);
+    if scale != 1.0 {
+        for j in 0..n {
+            for i in 0..m.min(j + 1) {
+                a[(i, j)] /= scale;
+            }
+        }
+    }
+    coefficients
+}
+
+/// faer's blocked Householder QR of `a` in place, as it is ([`PAR`]); returns its
+/// block coefficients. [`qr_in_place`] calls it on the scaled matrix.
+fn faer_qr_in_place(a: &mut faer::Mat<f64>) -> faer::Mat<f64> {
+    let (m, n) = a.shape();
+    let k = m.min(n);
+    let block_size = qr::no_pivoting::factor::recommended_block_size::<f64>(m, n).max(1);
+    let mut coefficients = faer::Mat::<f64>::zeros(block_size, k);
     if k > 0 {
         let scratch =
             qr::no_pivoting::factor::qr_in_place_scratch::<f64>(m, n, block_size, PAR, Default::default());
@@ -542,13 +555,6 @@ fn qr_in_place(a: &mut faer::Mat<f64>) -> faer::Mat<f64> {
             MemStack::new(&mut MemBuffer::new(scratch)),
             Default::default(),
         );
-    }
-    if scale != 1.0 {
-        for j in 0..n {
-            for i in 0..m.min(j + 1) {
-                a[(i, j)] /= scale;
-            }
-        }
     }
     coefficients
 }
@@ -801,17 +807,7 @@ mod tests {
         let mut ours = to_faer(&a);
         qr_in_place(&mut ours);
         let mut direct = to_faer(&a);
-        let block_size = qr::no_pivoting::factor::recommended_block_size::<f64>(300, 7);
-        let mut coefficients = faer::Mat::<f64>::zeros(block_size, 7);
-        let scratch =
-            qr::no_pivoting::factor::qr_in_place_scratch::<f64>(300, 7, block_size, PAR, Default::default());
-        qr::no_pivoting::factor::qr_in_place(
-            direct.as_mut(),
-            coefficients.as_mut(),
-            PAR,
-            MemStack::new(&mut MemBuffer::new(scratch)),
-            Default::default(),
-        );
+        faer_qr_in_place(&mut direct);
         let largest_r = (0..7).map(|j| direct[(0, j)].abs()).fold(0.0, f64::max);
         for j in 0..7 {
             for i in 0..300 {

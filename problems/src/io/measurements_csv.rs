@@ -197,11 +197,9 @@ pub fn read_with_progress(
         if !more {
             break;
         }
-        let offset = record.position().map_or(0, |p| p.byte() as usize);
-        if record
-            .position()
-            .is_some_and(|p| (p.record() as usize).is_multiple_of(PROGRESS_EVERY))
-        {
+        let position = record.position();
+        let offset = position.map_or(0, |p| p.byte() as usize);
+        if position.is_some_and(|p| (p.record() as usize).is_multiple_of(PROGRESS_EVERY)) {
             progress(offset);
         }
         let line = lines.line_at(offset, true);

@@ -427,18 +427,18 @@ fn termination(
         TerminationReason::Converged { ftol, xtol } => {
             let mut reached = Vec::new();
             if *ftol {
-                reached.push(if ftol_used > options.ftol {
+                let bound = if ftol_used > options.ftol {
                     format!(
-                        "ftol reached: actual and predicted relative cost reductions <= {ftol_used:.2e} \
-                         (the round-off floor sqrt(m) * eps on {} residuals, above ftol = {:e})",
-                        residuals, options.ftol
-                    )
-                } else {
-                    format!(
-                        "ftol reached: actual and predicted relative cost reductions <= {:e}",
+                        "{ftol_used:.2e} (the round-off floor sqrt(m) * eps on {residuals} residuals, \
+                         above ftol = {:e})",
                         options.ftol
                     )
-                });
+                } else {
+                    format!("{:e}", options.ftol)
+                };
+                reached.push(format!(
+                    "ftol reached: actual and predicted relative cost reductions <= {bound}"
+                ));
             }
             if *xtol {
                 reached.push(format!(
