@@ -147,32 +147,28 @@ enum Measured<'a> {
     },
 }
 
+/// The rows of a pose: three of position, then three of orientation.
+const POSE_ROWS: [RowKind; 6] = [
+    RowKind::Position,
+    RowKind::Position,
+    RowKind::Position,
+    RowKind::Orientation,
+    RowKind::Orientation,
+    RowKind::Orientation,
+];
+
 impl Measured<'_> {
     fn row_kinds(&self) -> &'static [RowKind] {
-        use RowKind::{Orientation, Other, Position};
+        use RowKind::{Other, Position};
         match self {
             Measured::Position(_) => &[Position; 3],
-            Measured::Pose { .. } => &[
-                Position,
-                Position,
-                Position,
-                Orientation,
-                Orientation,
-                Orientation,
-            ],
+            Measured::Pose { .. } => &POSE_ROWS,
             Measured::Points(_) => &[Position; 9],
             Measured::Distance { .. } => &[Other],
             Measured::RelativePose { rotation: None, .. } => &[Position; 3],
             Measured::RelativePose {
                 rotation: Some(_), ..
-            } => &[
-                Position,
-                Position,
-                Position,
-                Orientation,
-                Orientation,
-                Orientation,
-            ],
+            } => &POSE_ROWS,
         }
     }
 }

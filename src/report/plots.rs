@@ -511,19 +511,40 @@ fn step_line(x0: f64, x1: f64, start: f64, steps: impl IntoIterator<Item = (f64,
     points
 }
 
-/// An ECDF panel: `series` drawn on a log x axis `x0..x1` described by `x_desc`, y
-/// the fraction described by `y_desc`; `line(s)` is series s's polyline.
-#[allow(clippy::too_many_arguments)]
+/// The axes of an ECDF plot: a log x axis over `range` described by `x`, y the
+/// fraction described by `y`.
+struct EcdfAxes<'a> {
+    range: (f64, f64),
+    x: &'a str,
+    y: &'a str,
+}
+
+/// An ECDF plot of start level `level`, titled by `title`, faceted by [`facets`]:
+/// `line(s)` is series s's polyline, every panel on the same `axes`.
+fn ecdf_plot(
+    c: &Comparison,
+    level: usize,
+    title: &str,
+    axes: &EcdfAxes,
+    line: &dyn Fn(usize) -> Vec<(f64, f64)>,
+) -> Result<String, String> {
+    faceted(
+        c.solvers.len(),
+        &caption(c, level, title),
+        |area, series, caption| ecdf_panel(c, area, series, caption, axes, line),
+    )
+}
+
+/// One panel of [`ecdf_plot`]: `series` on `axes`.
 fn ecdf_panel(
     c: &Comparison,
     area: &Area,
     series: Range<usize>,
     caption: String,
-    (x0, x1): (f64, f64),
-    x_desc: &str,
-    y_desc: &str,
+    axes: &EcdfAxes,
     line: &dyn Fn(usize) -> Vec<(f64, f64)>,
 ) -> Result<Vec<(String, Mark)>, String> {
+    let (x0, x1) = axes.range;
     let mut chart = ChartBuilder::on(area)
         .caption(caption, ("sans-serif", 22))
         .margin(15)
@@ -533,8 +554,8 @@ fn ecdf_panel(
         .map_err(err)?;
     chart
         .configure_mesh()
-        .x_desc(x_desc)
-        .y_desc(y_desc)
+        .x_desc(axes.x)
+        .y_desc(axes.y)
         .x_label_formatter(&|v| tick(*v))
         .y_label_formatter(&|v| format!("{v:.1}"))
         .label_style(("sans-serif", 16))
@@ -562,22 +583,12 @@ pub fn ecdf(c: &Comparison, level: usize, title: &str) -> Result<String, String>
             e.steps().into_iter().map(|(at, f)| (at as f64, f)),
         )
     };
-    faceted(
-        c.solvers.len(),
-        &caption(c, level, title),
-        |area, series, caption| {
-            ecdf_panel(
-                c,
-                area,
-                series,
-                caption,
-                (1.0, max),
-                "effort: residual evaluations, a Jacobian as n",
-                "fraction of (run, target) pairs reached",
-                &line,
-            )
-        },
-    )
+    let axes = EcdfAxes {
+        range: (1.0, max),
+        x: "effort: residual evaluations, a Jacobian as n",
+        y: "fraction of (run, target) pairs reached",
+    };
+    ecdf_plot(c, level, title, &axes, &line)
 }
 
 /// The wall times (s) of solver entry `solver`'s successful runs at `level`, ascending:
@@ -615,22 +626,12 @@ pub fn time_ecdf(c: &Comparison, level: usize, title: &str) -> Result<String, St
             times.iter().enumerate().map(|(i, t)| (*t, (i + 1) as f64 / runs)),
         )
     };
-    faceted(
-        c.solvers.len(),
-        &caption(c, level, title),
-        |area, series, caption| {
-            ecdf_panel(
-                c,
-                area,
-                series,
-                caption,
-                (x0, x1),
-                "wall time of the solve (s)",
-                "fraction of runs succeeded",
-                &line,
-            )
-        },
-    )
+    let axes = EcdfAxes {
+        range: (x0, x1),
+        x: "wall time of the solve (s)",
+        y: "fraction of runs succeeded",
+    };
+    ecdf_plot(c, level, title, &axes, &line)
 }
 
 /// `mrrcal design`'s plot: the predicted RMS position error (m, log scale) against K
