@@ -141,7 +141,7 @@ pub fn calibrate_measured(
     validation: Option<&Dataset>,
     loss: Option<ScaledLoss>,
 ) -> Result<CalibrationRun, SolverError> {
-    let record = crate::setup::select::solve(problem, loss, solver, options, x0, seed)?;
+    let record = crate::setup::nonnegative::solve(problem, loss, solver, options, x0, seed)?;
     Ok(measured_run(problem, record, x0, measured, validation))
 }
 

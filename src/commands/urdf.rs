@@ -162,7 +162,9 @@ pub fn export(args: &ExportUrdfArgs) -> Result<(), CliError> {
     if !compliant.is_empty() {
         eprintln!(
             "warning: {} has joint compliances ({}) that URDF cannot represent: the URDF carries the geometry \
-             only; the compliances stay in the robot TOML",
+             only; the compliances stay in the robot TOML. That geometry was fitted together with them and \
+             is not the best rigid model: for a URDF used without deflection compensation, calibrate without \
+             --compliance (docs/model.md)",
             args.robot,
             compliant.join(", ")
         );

@@ -14,6 +14,7 @@
 //! it (`CalibrationRun::setup`), and both are in the JSON.
 
 pub mod model;
+pub mod nonnegative;
 pub mod reassemble;
 pub mod register;
 pub mod robot_source;
@@ -402,7 +403,8 @@ fn default_scale(problem: &CalibrationProblem, loss: Loss) -> Result<(f64, Strin
     // σ̂ of a fit under the loss at `scale`, None when the fit fails.
     let sigma_at = |scale: f64| {
         let preliminary = ScaledLoss::new(loss, scale).ok()?;
-        let record = select::solve(problem, Some(preliminary), "lm", &OptionMap::default(), &zero, 1).ok()?;
+        let record =
+            nonnegative::solve(problem, Some(preliminary), "lm", &OptionMap::default(), &zero, 1).ok()?;
         let r = record.is_usable().then(|| {
             problem
                 .residuals(&Vector::from_column_slice(&record.parameters))

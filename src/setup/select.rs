@@ -17,18 +17,13 @@
 //! in joint-space order gives every fold postures from all over the workspace; no
 //! seed is needed, and the choice is the same on every run).
 
-use super::{prepare_problem, unseen, ModelPreset, ModelSpec};
+use super::{nonnegative, prepare_problem, ModelPreset, ModelSpec};
 use crate::error::CliError;
 use mrrcal_problems::accuracy::errors_under;
-use mrrcal_problems::calibration::CalibrationProblem;
 use mrrcal_problems::measurement::{Dataset, Measurement};
 use mrrcal_problems::robot::Robot;
-use mrrcal_solvers::error::SolverError;
 use mrrcal_solvers::options::OptionMap;
-use mrrcal_solvers::problem::robust::Robust;
-use mrrcal_solvers::problem::{ScaledLoss, Vector};
-use mrrcal_solvers::record::RunRecord;
-use mrrcal_solvers::registry;
+use mrrcal_solvers::problem::Vector;
 use serde::Serialize;
 
 /// Fewer measurements than this: leave-one-out cross-validation.
@@ -134,98 +129,6 @@ impl CrossValidation {
     }
 }
 
-/// Fit `problem` with back end `solver` under the set-up's robust `loss` (one block per
-/// measurement), or plain least squares when `None`, with every joint compliance ≥ 0
-/// (docs/model.md): compliances an unbounded back end ends below 0 are held at 0 and
-/// the other parameters refitted from the start, until none is negative — the active
-/// set of Lawson & Hanson's non-negative least squares (*Solving Least Squares
-/// Problems*, 1974, ch. 23), one refit per round. The record counts the work of every
-/// round and says which compliances were held.
-pub fn solve(
-    problem: &CalibrationProblem,
-    loss: Option<ScaledLoss>,
-    solver: &str,
-    options: &OptionMap,
-    x0: &Vector,
-    seed: u64,
-) -> Result<RunRecord, SolverError> {
-    let mut record = solve_unconstrained(problem, loss, solver, options, x0, seed)?;
-    let layout = problem.layout();
-    let mut held: Vec<usize> = Vec::new();
-    while record.is_usable() {
-        let negative: Vec<usize> = (0..layout.len())
-            .filter(|&k| {
-                layout.compliance_of(k).is_some() && !held.contains(&k) && record.parameters[k] < 0.0
-            })
-            .collect();
-        if negative.is_empty() {
-            break;
-        }
-        held.extend(negative);
-        held.sort_unstable();
-        let kept: Vec<usize> = (0..layout.len()).filter(|k| !held.contains(k)).collect();
-        let mut parameters = vec![0.0; layout.len()];
-        if !kept.is_empty() {
-            let reduced = unseen::without(problem, &held).map_err(|reason| SolverError::Setup {
-                solver: solver.to_string(),
-                reason,
-            })?;
-            let start = Vector::from_iterator(kept.len(), kept.iter().map(|&k| x0[k]));
-            let refit = solve_unconstrained(&reduced, loss, solver, options, &start, seed)?;
-            for (j, &k) in kept.iter().enumerate() {
-                parameters[k] = refit.parameters[j];
-            }
-            record = RunRecord {
-                parameter_names: record.parameter_names,
-                parameters,
-                iterations: record.iterations + refit.iterations,
-                residual_evaluations: record.residual_evaluations + refit.residual_evaluations,
-                jacobian_evaluations: record.jacobian_evaluations + refit.jacobian_evaluations,
-                solve_seconds: record.solve_seconds + refit.solve_seconds,
-                notes: record.notes.into_iter().chain(refit.notes.clone()).collect(),
-                ..refit
-            };
-        } else {
-            record.parameters = parameters;
-        }
-    }
-    if !held.is_empty() {
-        record.notes.push(format!(
-            "c ≥ 0: {} ended below 0 and {} held at 0, the other parameters refitted (active set)",
-            held.iter()
-                .map(|&k| layout.label(k))
-                .collect::<Vec<_>>()
-                .join(", "),
-            if held.len() == 1 { "is" } else { "are" }
-        ));
-    }
-    Ok(record)
-}
-
-/// [`solve`] without the condition c ≥ 0.
-fn solve_unconstrained(
-    problem: &CalibrationProblem,
-    loss: Option<ScaledLoss>,
-    solver: &str,
-    options: &OptionMap,
-    x0: &Vector,
-    seed: u64,
-) -> Result<RunRecord, SolverError> {
-    match loss {
-        None => registry::run(solver, options, problem, x0, seed),
-        Some(loss) => {
-            let robust =
-                Robust::new(problem.clone(), loss, problem.rows_per_measurement()).map_err(|source| {
-                    SolverError::Problem {
-                        solver: solver.to_string(),
-                        source,
-                    }
-                })?;
-            registry::run(solver, options, &robust, x0, seed)
-        }
-    }
-}
-
 /// Choose the preset of `spec` (whose own preset is ignored) by cross-validation on
 /// `data`; errors only when no candidate can be set up at all.
 pub fn cross_validate(robot: &Robot, data: &Dataset, spec: &ModelSpec) -> Result<CrossValidation, CliError> {
@@ -295,7 +198,7 @@ fn score(robot: &Robot, data: &Dataset, spec: &ModelSpec, folds: usize) -> Resul
         let (train, held) = split(data, fold, folds);
         let (problem, setup) = prepare_problem(robot.clone(), &train, spec).map_err(|e| e.to_string())?;
         let x0 = Vector::zeros(problem.layout().len());
-        let record = solve(&problem, setup.loss, "lm", &OptionMap::new(), &x0, 1)
+        let record = nonnegative::solve(&problem, setup.loss, "lm", &OptionMap::new(), &x0, 1)
             .map_err(|e| format!("fold {}: {e}", fold + 1))?;
         if !record.is_usable() {
             return Err(format!("fold {}: lm {}", fold + 1, record.brief()));
