@@ -212,3 +212,54 @@ fn per_row_sigma_weighs_each_measurement() {
         "plain {plain:e} vs weighted {weighted:e}"
     );
 }
+
+/// A fit with as many free parameters as measured values passes through every
+/// measurement: `calibrate` says so loudly (warning, in the run record too), and with
+/// enough postures it does not. arm6 position data, frame and tool unknown, `full`: 4
+/// postures give 12 values, so the data can see only 12 of the free parameters.
+#[test]
+fn a_fit_without_degrees_of_freedom_is_a_warning() {
+    let dir = tempfile::tempdir().unwrap();
+    let cases = [("4", true), ("30", false)];
+    for (poses, interpolates) in cases {
+        let sim = common::simulate(
+            "arm6",
+            &dir.path().join(poses),
+            &[
+                "--kind",
+                "position",
+                "--poses",
+                poses,
+                "--seed",
+                "3",
+                "--base-errors",
+            ],
+        );
+        let out = dir.path().join(format!("cal{poses}.toml"));
+        let json = dir.path().join(format!("cal{poses}.json"));
+        let output = mrrcal(&[
+            "calibrate",
+            "--robot",
+            "arm6",
+            "--data",
+            &sim.data,
+            "--frame",
+            "unknown",
+            "--out",
+            out.to_str().unwrap(),
+            "--json",
+            json.to_str().unwrap(),
+        ]);
+        let stderr = common::stderr(&output);
+        ok(output);
+        let warned = stderr.contains("warning: 12 measured values (4 measurements) for 12 free parameters");
+        assert_eq!(warned, interpolates, "{poses} postures: {stderr}");
+        let record: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+        let in_record = record["setup"]["warnings"].as_array().is_some_and(|w| {
+            w.iter()
+                .any(|w| w.as_str().unwrap().contains("passes through every measurement"))
+        });
+        assert_eq!(in_record, interpolates, "{poses} postures: {}", record["setup"]);
+    }
+}

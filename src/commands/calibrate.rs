@@ -185,6 +185,14 @@ pub fn run(args: &CalibrateArgs) -> Result<(), CliError> {
             u.correlated.len()
         ));
     }
+    let (values, parameters) = (problem.num_residuals(), problem.num_params());
+    if values <= parameters {
+        setup.warnings.push(console::interpolation_warning(
+            values,
+            parameters,
+            prepared.measured.measurements.len(),
+        ));
+    }
     let frame_unknown = spec.frame == Knowledge::Unknown && args.validation.is_some();
     if let Some(w) = console::foreign_frame_warning(&run).filter(|_| frame_unknown) {
         setup.warnings.push(w);

@@ -128,6 +128,25 @@ pub fn accuracy_table(run: &CalibrationRun, noise: Option<&NoiseFloor>) -> Strin
     out
 }
 
+/// The warning for a fit with no degree of freedom left: `values` measured values
+/// (residual rows) for `parameters` free parameters from `measurements` measurements.
+/// The data can see at most as many parameters as they have values, so the fit passes
+/// through every measurement, its error is 0 whatever the model, σ cannot be estimated
+/// (σ̂² = ‖r‖²/(m − p)), and which parameters are kept is decided by the count of the
+/// data as much as by the robot. The advice is m = 2p, where the fit error is √½ of the
+/// noise σ (E‖r‖² = (m − p)σ²).
+pub fn interpolation_warning(values: usize, parameters: usize, measurements: usize) -> String {
+    let per_measurement = values / measurements.max(1);
+    format!(
+        "{values} measured values ({measurements} measurements) for {parameters} free parameters: the fit passes \
+         through every measurement, so its error says nothing about the model and no standard error can be \
+         estimated, and the parameters kept are as many as the data have values, not all the robot has. Measure \
+         more postures (about {} for {parameters} parameters, twice as many values as parameters) or choose a \
+         smaller --model",
+        (2 * parameters).div_ceil(per_measurement.max(1))
+    )
+}
+
 /// Say the setup's warnings loudly: one `warning:` line each on stderr (the summary
 /// and notes go to stdout).
 pub fn warn(setup: &SetupRecord) {
