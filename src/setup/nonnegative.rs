@@ -71,6 +71,8 @@ pub fn solve(
     if !feasible.is_usable() {
         return Ok(fits.finish(feasible, &held));
     }
+    // The compliances held at 0 in `feasible`.
+    let mut feasible_held = held.clone();
     // Each round frees one compliance; its inner loop holds at least one per fit that
     // ends below 0, so it ends. A compliance held again at once is not tried again
     // until another one has been freed; the bound on the rounds is a guard.
@@ -97,6 +99,7 @@ pub fn solve(
                     bounced.clear();
                 }
                 feasible = trial;
+                feasible_held = held.clone();
                 break;
             };
             if first_to_zero == freed && alpha == 0.0 {
@@ -118,7 +121,7 @@ pub fn solve(
             }
         }
     }
-    Ok(fits.finish(feasible, &held))
+    Ok(fits.finish(feasible, &feasible_held))
 }
 
 /// The fits of one active-set solve, and their work so far.
