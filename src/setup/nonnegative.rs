@@ -25,7 +25,7 @@ use mrrcal_problems::calibration::CalibrationProblem;
 use mrrcal_solvers::error::SolverError;
 use mrrcal_solvers::options::OptionMap;
 use mrrcal_solvers::problem::robust::Robust;
-use mrrcal_solvers::problem::{Jacobian, Residuals, ScaledLoss, Vector};
+use mrrcal_solvers::problem::{Jacobian, ProblemError, Residuals, ScaledLoss, Vector};
 use mrrcal_solvers::record::RunRecord;
 use mrrcal_solvers::registry;
 
@@ -45,7 +45,13 @@ pub fn solve(
     x0: &Vector,
     seed: u64,
 ) -> Result<RunRecord, SolverError> {
-    let first = solve_unconstrained(problem, loss, solver, options, x0, seed)?;
+    let backend = Backend {
+        loss,
+        solver,
+        options,
+        seed,
+    };
+    let first = backend.fit(problem, x0)?;
     let layout = problem.layout();
     let compliances: Vec<usize> = (0..layout.len())
         .filter(|&k| layout.compliance_of(k).is_some())
@@ -55,10 +61,7 @@ pub fn solve(
     }
     let mut fits = Fits {
         problem,
-        loss,
-        solver,
-        options,
-        seed,
+        backend,
         work: first,
     };
     // Step 1: every compliance held at 0, from the start with its compliances at 0.
@@ -127,10 +130,7 @@ pub fn solve(
 /// The fits of one active-set solve, and their work so far.
 struct Fits<'a> {
     problem: &'a CalibrationProblem,
-    loss: Option<ScaledLoss>,
-    solver: &'a str,
-    options: &'a OptionMap,
-    seed: u64,
+    backend: Backend<'a>,
     /// The counts and notes of every fit so far (the first, unconstrained, fit's record).
     work: RunRecord,
 }
@@ -148,11 +148,11 @@ impl Fits<'_> {
             record
         } else {
             let reduced = unseen::without(self.problem, held).map_err(|reason| SolverError::Setup {
-                solver: self.solver.to_string(),
+                solver: self.backend.solver.to_string(),
                 reason,
             })?;
             let x0 = Vector::from_iterator(kept.len(), kept.iter().map(|&k| start[k]));
-            let fit = solve_unconstrained(&reduced, self.loss, self.solver, self.options, &x0, self.seed)?;
+            let fit = self.backend.fit(&reduced, &x0)?;
             for (j, &k) in kept.iter().enumerate() {
                 parameters[k] = fit.parameters[j];
             }
@@ -179,18 +179,14 @@ impl Fits<'_> {
             return Ok(None);
         }
         let x = Vector::from_column_slice(x);
-        let evaluated = match self.loss {
+        let evaluated = match self.backend.robust(self.problem)? {
             None => self
                 .problem
                 .residuals(&x)
                 .and_then(|r| Ok((r, self.problem.jacobian(&x)?))),
-            Some(loss) => {
-                let robust = Robust::new(self.problem.clone(), loss, self.problem.rows_per_measurement())
-                    .map_err(|source| self.problem_error(source))?;
-                robust.residuals(&x).and_then(|r| Ok((r, robust.jacobian(&x)?)))
-            }
+            Some(robust) => robust.residuals(&x).and_then(|r| Ok((r, robust.jacobian(&x)?))),
         };
-        let (r, jacobian) = evaluated.map_err(|source| self.problem_error(source))?;
+        let (r, jacobian) = evaluated.map_err(|source| self.backend.problem_error(source))?;
         let r_norm = r.norm();
         Ok(candidates
             .iter()
@@ -202,13 +198,6 @@ impl Fits<'_> {
             .filter(|&(_, rate)| rate > DESCENT_TOLERANCE)
             .max_by(|a, b| a.1.total_cmp(&b.1))
             .map(|(k, _)| k))
-    }
-
-    fn problem_error(&self, source: mrrcal_solvers::problem::ProblemError) -> SolverError {
-        SolverError::Problem {
-            solver: self.solver.to_string(),
-            source,
-        }
     }
 
     /// The record of the last feasible fit with the work of every fit, and the note.
@@ -236,26 +225,38 @@ impl Fits<'_> {
     }
 }
 
-/// The fit without the condition c ≥ 0.
-fn solve_unconstrained(
-    problem: &CalibrationProblem,
+/// One back end with its options and seed, under the set-up's robust loss.
+struct Backend<'a> {
     loss: Option<ScaledLoss>,
-    solver: &str,
-    options: &OptionMap,
-    x0: &Vector,
+    solver: &'a str,
+    options: &'a OptionMap,
     seed: u64,
-) -> Result<RunRecord, SolverError> {
-    match loss {
-        None => registry::run(solver, options, problem, x0, seed),
-        Some(loss) => {
-            let robust =
-                Robust::new(problem.clone(), loss, problem.rows_per_measurement()).map_err(|source| {
-                    SolverError::Problem {
-                        solver: solver.to_string(),
-                        source,
-                    }
-                })?;
-            registry::run(solver, options, &robust, x0, seed)
+}
+
+impl Backend<'_> {
+    /// The fit of `problem` from `x0`, without the condition c ≥ 0.
+    fn fit(&self, problem: &CalibrationProblem, x0: &Vector) -> Result<RunRecord, SolverError> {
+        match self.robust(problem)? {
+            None => registry::run(self.solver, self.options, problem, x0, self.seed),
+            Some(robust) => registry::run(self.solver, self.options, &robust, x0, self.seed),
+        }
+    }
+
+    /// `problem` under the loss (one block per measurement), `None` for least squares.
+    fn robust(
+        &self,
+        problem: &CalibrationProblem,
+    ) -> Result<Option<Robust<CalibrationProblem>>, SolverError> {
+        self.loss
+            .map(|loss| Robust::new(problem.clone(), loss, problem.rows_per_measurement()))
+            .transpose()
+            .map_err(|source| self.problem_error(source))
+    }
+
+    fn problem_error(&self, source: ProblemError) -> SolverError {
+        SolverError::Problem {
+            solver: self.solver.to_string(),
+            source,
         }
     }
 }
