@@ -140,7 +140,7 @@ pub fn interpolation_warning(values: usize, parameters: usize, measurements: usi
     format!(
         "{values} measured values ({measurements} measurements) for {parameters} free parameters: the fit passes \
          through every measurement, so its error says nothing about the model and no standard error can be \
-         estimated, and the parameters kept are as many as the data have values, not all the robot has. Measure \
+         estimated, and the data could see no more parameters than they have values. Measure \
          more postures (about {} for {parameters} parameters, twice as many values as parameters) or choose a \
          smaller --model",
         (2 * parameters).div_ceil(per_measurement.max(1))
