@@ -25,7 +25,7 @@ use mrrcal_problems::calibration::CalibrationProblem;
 use mrrcal_solvers::error::SolverError;
 use mrrcal_solvers::options::OptionMap;
 use mrrcal_solvers::problem::robust::Robust;
-use mrrcal_solvers::problem::{Jacobian, ProblemError, Residuals, ScaledLoss, Vector};
+use mrrcal_solvers::problem::{half_squared_norm, Jacobian, ProblemError, Residuals, ScaledLoss, Vector};
 use mrrcal_solvers::record::RunRecord;
 use mrrcal_solvers::registry;
 
@@ -74,35 +74,34 @@ pub fn solve(
     if !feasible.is_usable() {
         return Ok(fits.finish(feasible, &held));
     }
-    // The compliances held at 0 in `feasible`.
-    let mut feasible_held = held.clone();
-    // Each round frees one compliance; its inner loop holds at least one per fit that
-    // ends below 0, so it ends. A compliance held again at once is not tried again
-    // until another one has been freed; the bound on the rounds is a guard.
+    // `held`: the compliances at 0 in `feasible`. Each round frees one compliance; its
+    // inner loop holds at least one more per fit that ends below 0, so it ends. A
+    // compliance held again at once is not tried again until another one has been
+    // freed; the bound on the rounds is a guard.
     let mut bounced: Vec<usize> = Vec::new();
     'rounds: for _ in 0..4 * compliances.len() + 1 {
         let candidates: Vec<usize> = held.iter().copied().filter(|k| !bounced.contains(k)).collect();
         let Some(freed) = fits.steepest_descent(&feasible.parameters, &candidates)? else {
             break;
         };
-        held.retain(|&k| k != freed);
+        let mut trial_held: Vec<usize> = held.iter().copied().filter(|&k| k != freed).collect();
         let mut x = feasible.parameters.clone();
         loop {
-            let trial = fits.fit_holding(&held, &Vector::from_column_slice(&x))?;
+            let trial = fits.fit_holding(&trial_held, &Vector::from_column_slice(&x))?;
             if !trial.is_usable() {
                 break 'rounds;
             }
             let step = compliances
                 .iter()
-                .filter(|k| !held.contains(k) && trial.parameters[**k] < 0.0)
+                .filter(|k| !trial_held.contains(k) && trial.parameters[**k] < 0.0)
                 .map(|&j| (x[j] / (x[j] - trial.parameters[j]), j))
                 .min_by(|a, b| a.0.total_cmp(&b.0));
             let Some((alpha, first_to_zero)) = step else {
-                if !held.contains(&freed) {
+                if !trial_held.contains(&freed) {
                     bounced.clear();
                 }
                 feasible = trial;
-                feasible_held = held.clone();
+                held = trial_held;
                 break;
             };
             if first_to_zero == freed && alpha == 0.0 {
@@ -111,20 +110,20 @@ pub fn solve(
             for (x, z) in x.iter_mut().zip(&trial.parameters) {
                 *x += alpha * (z - *x);
             }
-            held.push(first_to_zero);
+            trial_held.push(first_to_zero);
             let also_zero: Vec<usize> = compliances
                 .iter()
                 .copied()
-                .filter(|&j| !held.contains(&j) && x[j] <= 0.0)
+                .filter(|&j| !trial_held.contains(&j) && x[j] <= 0.0)
                 .collect();
-            held.extend(also_zero);
-            held.sort_unstable();
-            for &j in &held {
+            trial_held.extend(also_zero);
+            trial_held.sort_unstable();
+            for &j in &trial_held {
                 x[j] = 0.0;
             }
         }
     }
-    Ok(fits.finish(feasible, &feasible_held))
+    Ok(fits.finish(feasible, &held))
 }
 
 /// The fits of one active-set solve, and their work so far.
@@ -143,9 +142,19 @@ impl Fits<'_> {
         let kept: Vec<usize> = (0..n).filter(|k| !held.contains(k)).collect();
         let mut parameters = vec![0.0; n];
         let mut record = if kept.is_empty() {
-            let mut record = self.work.clone();
-            record.parameters = parameters.clone();
-            record
+            // Nothing left to fit: the record of the parameters at 0, no work done.
+            let cost = self.backend.cost(self.problem, &Vector::zeros(n))?;
+            RunRecord {
+                iterations: 0,
+                residual_evaluations: 1,
+                jacobian_evaluations: 0,
+                initial_cost: cost,
+                final_cost: cost,
+                history: Vec::new(),
+                notes: Vec::new(),
+                solve_seconds: 0.0,
+                ..self.work.clone()
+            }
         } else {
             let reduced = unseen::without(self.problem, held).map_err(|reason| SolverError::Setup {
                 solver: self.backend.solver.to_string(),
@@ -240,6 +249,16 @@ impl Backend<'_> {
             None => registry::run(self.solver, self.options, problem, x0, self.seed),
             Some(robust) => registry::run(self.solver, self.options, &robust, x0, self.seed),
         }
+    }
+
+    /// The cost ½‖r‖² of `problem` at `x`, under the loss.
+    fn cost(&self, problem: &CalibrationProblem, x: &Vector) -> Result<f64, SolverError> {
+        match self.robust(problem)? {
+            None => problem.residuals(x),
+            Some(robust) => robust.residuals(x),
+        }
+        .map(|r| half_squared_norm(&r))
+        .map_err(|source| self.problem_error(source))
     }
 
     /// `problem` under the loss (one block per measurement), `None` for least squares.
