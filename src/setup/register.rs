@@ -47,6 +47,11 @@ pub fn registered(
     check_units(&robot, data)?;
     let frame = unknowns.frame == Knowledge::Unknown;
     let tool = unknowns.tool == Knowledge::Unknown;
+    if !frame {
+        if let Some(warning) = foreign_frame(&robot, data, tool) {
+            setup.warnings.push(warning);
+        }
+    }
     if !(frame || tool) || data.kind.is_paired() {
         return Ok(robot);
     }
@@ -55,7 +60,7 @@ pub fn registered(
     let before = accuracy(&robot, data).rms_position;
     let attempt: Result<(Robot, String), String> = match data.kind {
         MeasurementKind::Position => {
-            let measured: Vec<Vector3<f64>> = data.measurements.iter().map(position).collect();
+            let measured: Vec<Vector3<f64>> = data.measurements.iter().map(measured_position).collect();
             if frame {
                 register_points(
                     &flange,
@@ -173,13 +178,6 @@ pub fn registered(
     }
 }
 
-fn position(m: &mrrcal_problems::measurement::Measurement) -> Vector3<f64> {
-    match &m.observation {
-        Observation::Position(p) => *p,
-        _ => unreachable!("a position dataset holds positions"),
-    }
-}
-
 /// The tool point t of `m_i = R_i t + p_i` in the least-squares sense:
 /// t = (1/n) Σ R_iᵀ (m_i − p_i), since every R_iᵀR_i = I.
 fn mean_tool_point(flange: &[Transform], measured: &[Vector3<f64>]) -> Vector3<f64> {
@@ -227,6 +225,61 @@ fn describe(world: Option<&Transform>, point: Option<&Vector3<f64>>, frame: Opti
     parts.join("; ")
 }
 
+/// With the frame known, measured positions this many times closer to the nominal
+/// model in the best rigid frame than in the robot file's frame…
+pub const FOREIGN_FRAME_GAIN: f64 = 10.0;
+/// …and farther than this from it in the robot file's frame (m) are probably in
+/// another frame: a calibration's own errors are millimetres, not decimetres.
+pub const FOREIGN_FRAME_DISTANCE: f64 = 0.05;
+
+/// The warning for position or pose data given with `--frame known` that are in
+/// another frame: the nominal model's RMS position error in the robot file's frame
+/// (with the least-squares tool point when the tool is unknown) is above
+/// [`FOREIGN_FRAME_DISTANCE`] and [`FOREIGN_FRAME_GAIN`] times that in the best frame
+/// (Kabsch/Horn, `register_points`). None for other data, or when the registration
+/// cannot be computed.
+fn foreign_frame(robot: &Robot, data: &Dataset, tool: bool) -> Option<String> {
+    if !matches!(data.kind, MeasurementKind::Position | MeasurementKind::Pose) || data.measurements.len() < 3
+    {
+        return None;
+    }
+    let q: Vec<&[f64]> = data.measurements.iter().map(|m| m.q.as_slice()).collect();
+    let flange = flange_poses(robot, &q);
+    let measured: Vec<Vector3<f64>> = data.measurements.iter().map(measured_position).collect();
+    let point = if tool {
+        mean_tool_point(&flange, &measured)
+    } else {
+        Vector3::zeros()
+    };
+    let squares: f64 = flange
+        .iter()
+        .zip(&measured)
+        .map(|((r, p), m)| (r * point + p - m).norm_squared())
+        .sum();
+    let given = (squares / measured.len() as f64).sqrt();
+    let best = register_points(&flange, &measured, (!tool).then_some(Vector3::zeros()))
+        .ok()?
+        .rms;
+    (given > FOREIGN_FRAME_DISTANCE && given > FOREIGN_FRAME_GAIN * best).then(|| {
+        format!(
+            "{}: with --frame known the nominal model is {:.3} mm RMS from the measured positions, and {:.3} mm in \
+             the best-fitting frame: the measurements are probably in another frame (a tracker's or a \
+             motion-capture system's). Calibrate with --frame unknown",
+            data.name,
+            given * 1e3,
+            best * 1e3
+        )
+    })
+}
+
+/// The measured position of a position or pose measurement.
+fn measured_position(m: &mrrcal_problems::measurement::Measurement) -> Vector3<f64> {
+    match &m.observation {
+        Observation::Position(p) | Observation::Pose { position: p, .. } => *p,
+        _ => unreachable!("position or pose data"),
+    }
+}
+
 /// Positions whose best similarity fit to the model needs a scale near 1000 or 0.001
 /// are in the wrong unit: an error that says so, before any solver.
 fn check_units(robot: &Robot, data: &Dataset) -> Result<(), CliError> {
@@ -236,14 +289,7 @@ fn check_units(robot: &Robot, data: &Dataset) -> Result<(), CliError> {
     }
     let q: Vec<&[f64]> = data.measurements.iter().map(|m| m.q.as_slice()).collect();
     let model: Vec<Vector3<f64>> = flange_poses(robot, &q).into_iter().map(|(_, p)| p).collect();
-    let measured: Vec<Vector3<f64>> = data
-        .measurements
-        .iter()
-        .map(|m| match &m.observation {
-            Observation::Position(p) | Observation::Pose { position: p, .. } => *p,
-            _ => unreachable!("position or pose data"),
-        })
-        .collect();
+    let measured: Vec<Vector3<f64>> = data.measurements.iter().map(measured_position).collect();
     match similarity_scale(&model, &measured).ok().and_then(units_hint) {
         Some(hint) => Err(CliError::Usage(format!(
             "{}: {hint} (give the file's unit with --lengths mm|m)",
